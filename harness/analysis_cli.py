@@ -31,7 +31,7 @@ from .plots import draw_all
 from .resume import ResumeError, prepare_folder
 from .study import PLANS, StudyPlan, plan_with, run_study
 from .study_file import read_config, write_config
-from .verify import VerifyOptions, VerifyRequest, run_verify, verify_settings, write_verify
+from .verify import INTERFACES, VerifyOptions, VerifyRequest, run_verify, verify_settings, write_verify
 
 
 def parse_range(text: str) -> tuple[str, float, float, int]:
@@ -255,6 +255,13 @@ def add_verify_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--touchdown", type=float, default=options.settle.t_max, metavar="SECONDS",
                         help="longest touchdown simulation before Newton finds the equilibrium "
                              "(default %(default)s)")
+    parser.add_argument("--interface", choices=INTERFACES,
+                        default=options.interface,
+                        help="what integrates the perturbed run: the FMU itself (CoSimulation), "
+                             "or fmubif on Model Exchange; auto: Co-Simulation where the FMU can "
+                             "start it from a state (default %(default)s)")
+    parser.add_argument("--tolerance", type=float, default=options.tolerance,
+                        help="relative tolerance of a Co-Simulation run (default %(default)s)")
     _add_output(parser, resumable=True)
 
 
@@ -274,6 +281,7 @@ def _verify_request(args: argparse.Namespace) -> VerifyRequest:
         options = VerifyOptions(output=args.output, t_end=args.t_end, amplitude=args.amplitude,
                                 rate_tol=args.rate_tol,
                                 settle=replace(VerifyOptions().settle, t_max=args.touchdown))
+    options = replace(options, interface=args.interface, tolerance=args.tolerance)
     values = {k: v for k, v in values.items() if k not in {name for name, _ in axes}}
     return VerifyRequest(fmu, axes, values, options)
 

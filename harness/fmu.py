@@ -95,7 +95,7 @@ class Counters:
         return Counters(**asdict(self))
 
 
-class _LogSink:
+class LogSink:
     """Receives the FMU's log: forwards to `logging`, keeps the recent messages for errors.
 
     Kept apart from FmuModel so that the C callback holds no reference to the model.
@@ -120,7 +120,7 @@ class _LogSink:
 # registers the same callback, alive as long as this module, which finds the instance's sink
 # by the componentEnvironment key; a per-instance callback would dangle once its model is
 # freed and crash the next FMU that logs.
-_SINKS: "weakref.WeakValueDictionary[int, _LogSink]" = weakref.WeakValueDictionary()
+_SINKS: "weakref.WeakValueDictionary[int, LogSink]" = weakref.WeakValueDictionary()
 _SINK_KEYS = itertools.count(1)
 _UNROUTED = logging.getLogger("harness.fmu")
 
@@ -136,6 +136,25 @@ def _dispatch_log(component, instance_name, status, category, message) -> None:
 
 
 _DISPATCH_LOG = fmi2CallbackLoggerTYPE(_dispatch_log)
+
+
+def problem_categories(md: ModelDescription) -> list[str]:
+    """The FMU's log categories that report problems (logged without --verbose)."""
+    return [c.name for c in md.logCategories if any(w in c.name.lower() for w in _PROBLEM_WORDS)]
+
+
+def logging_callbacks(sink: LogSink) -> fmi2CallbackFunctions:
+    """Callbacks for fmi2Instantiate that route the instance's log to `sink`; keep the
+    returned object alive as long as the instance (the FMU keeps a pointer to it)."""
+    key = next(_SINK_KEYS)
+    _SINKS[key] = sink
+    cb = fmi2CallbackFunctions()
+    cb.logger = _DISPATCH_LOG
+    cb.componentEnvironment = key
+    cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    addLoggerProxy(byref(cb))  # fmpy's native proxy formats the variadic message
+    return cb
 
 
 def _release(handle: list, folder: Optional[Path], mode_box: list) -> None:
@@ -208,7 +227,7 @@ class FmuModel:
         self._xbuf, self._dxbuf = np.zeros(self.n_states), np.zeros(self.n_states)
         self._px, self._pdx = self._xbuf.ctypes.data_as(_PDOUBLE), self._dxbuf.ctypes.data_as(_PDOUBLE)
         self._mode_box = [Mode.CLOSED]
-        self._log = _LogSink(logging.getLogger(f"harness.fmu.{self.model_identifier}"))
+        self._log = LogSink(logging.getLogger(f"harness.fmu.{self.model_identifier}"))
 
         folder = None if self.path.is_dir() else archive.extract(self.path)
         self.unzip_directory: Path = self.path if folder is None else folder
@@ -238,15 +257,7 @@ class FmuModel:
             raise FmuError(self.path, f"cannot load the binary: {exc}") from exc
 
     def _instantiate(self, debug_logging: bool) -> None:
-        key = next(_SINK_KEYS)
-        _SINKS[key] = self._log
-        cb = fmi2CallbackFunctions()
-        cb.logger = _DISPATCH_LOG
-        cb.componentEnvironment = key
-        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        addLoggerProxy(byref(cb))  # fmpy's native proxy formats the variadic message
-        self._callbacks = cb  # the C side keeps a pointer: keep it alive with the model
+        cb = self._callbacks = logging_callbacks(self._log)  # the C side keeps a pointer
         self._log.current = []
         self._enter("fmi2Instantiate")
         try:
@@ -255,8 +266,7 @@ class FmuModel:
             raise FmiCallError(self.path, "fmi2Instantiate", _FMI2_ERROR, self._log.current,
                                context="returned NULL; wrong GUID or a broken binary?") from exc
         self._mode_box[0] = Mode.INSTANTIATED
-        categories = [c.name for c in self.model_description.logCategories]
-        wanted = [c for c in categories if any(w in c.lower() for w in _PROBLEM_WORDS)]
+        wanted = problem_categories(self.model_description)
         if not debug_logging and wanted:
             self._call("fmi2SetDebugLogging", lambda: self._fmu.setDebugLogging(True, wanted))
 

@@ -42,6 +42,9 @@ OPTIONS = {
         "rate_tol": "|growth rate| (1/s) at or below which a run is 'm' (marginal)",
         "decades": "the rate is fitted while the envelope stays within this many decades",
         "samples": "output samples of each run",
+        "interface": "the perturbed run's integrator: \"CoSimulation\" (the FMU's own), "
+                     "\"ModelExchange\" (fmubif's) or \"auto\" (CS where the FMU can start it from a state)",
+        "tolerance": "relative tolerance of a Co-Simulation run",
     },
     "verify.settle": {
         "tol": "settled when max |f_i| / nominal_i < tol (1/s); Newton does the rest",

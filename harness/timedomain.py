@@ -221,19 +221,27 @@ def classify(
     t_eval = np.linspace(0.0, options.t_end, options.samples)
     run = integrate(system, x_eq + dx, p, options.t_end, options.integrator, t_eval=t_eval,
                     progress=progress, description=f"classify {name}")
-    y = _read(system, run.x, p, name)
-    y_eq = _read(system, x_eq[:, None], p, name)[0]
-    if run.t.size < 10:
-        return ClassifyResult("u", np.inf, False, f"run ended too early to fit: {run.message}",
-                              name, run.t, y, seconds=time.perf_counter() - start, calls=run.calls)
-    rate, tp, dp = envelope_rate(run.t, y - y_eq, options.discard)
-    verdict = "m" if abs(rate) <= options.rate_tol else ("u" if rate > 0 else "s")
+    y = read_output(system, run.x, p, name)
+    y_eq = read_output(system, x_eq[:, None], p, name)[0]
     message = run.message if run.success else f"integration incomplete ({run.message})"
-    return ClassifyResult(verdict, rate, run.success, message, name, run.t, y, tp, dp,
-                          time.perf_counter() - start, run.calls)
+    return judge(name, run.t, y, y_eq, options, run.success, message, start, run.calls)
 
 
-def _read(system: FmuSystem, x: Array, p: Array, name: str) -> Array:
+def judge(name: str, t: Array, y: Array, y_eq: float, options: ClassifyOptions, success: bool,
+          message: str, start: float, calls: dict[str, int]) -> ClassifyResult:
+    """The verdict on a run of `name` (y at times t) about its equilibrium value y_eq, by
+    whichever interface it was integrated; `start` is the perf_counter time the run began."""
+    if t.size < 10:
+        return ClassifyResult("u", np.inf, False, f"run ended too early to fit: {message}",
+                              name, t, y, seconds=time.perf_counter() - start, calls=calls)
+    rate, tp, dp = envelope_rate(t, y - y_eq, options.discard)
+    verdict = "m" if abs(rate) <= options.rate_tol else ("u" if rate > 0 else "s")
+    return ClassifyResult(verdict, rate, success, message, name, t, y, tp, dp,
+                          time.perf_counter() - start, calls)
+
+
+def read_output(system: FmuSystem, x: Array, p: Array, name: str) -> Array:
+    """`name` (a state or any variable of the FMU) at each column of x."""
     if name in system.state_names:
         return x[list(system.state_names).index(name)]
     return np.array([system.outputs(x[:, j], p, [name])[0] for j in range(x.shape[1])])

@@ -6,8 +6,10 @@ Each run is the touchdown, the transient, then growth or decay:
    imposed until the derivatives are small, then Newton polishes the equilibrium (which
    finds it even where it is unstable and the simulation never settles);
 2. a small perturbation of that equilibrium (`amplitude` times every state's nominal) is
-   simulated (`classify`) and the growth or decay rate of one output's oscillation is
-   fitted to its envelope while that stays linear (`linear_rate`).
+   simulated, by the FMU itself on its Co-Simulation interface where it has one
+   (`harness.cosim`), else on Model Exchange by harness.timedomain (`classify`), and the
+   growth or decay rate of one output's oscillation is fitted to its envelope while that
+   stays linear (`linear_rate`).
 The run starts from the perturbed equilibrium rather than classifying the touchdown itself:
 where the equilibrium is unstable the touchdown's oscillation grows into the limit cycle
 during the transient (the Hopf points are supercritical), so its envelope would show
@@ -20,12 +22,13 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Optional, Sequence
+from typing import Any, Literal, Mapping, Optional, Sequence
 
 import numpy as np
 
 from .archive import check_fmu
-from .errors import FmiCallError, NonFiniteError, SettleError
+from .cosim import classify_cosim, start_problem
+from .errors import FmiCallError, FmuError, NonFiniteError, SettleError
 from .fmu import FmuModel
 from .parallel import Parallel, run_tasks
 from .plots import interval_edges
@@ -33,10 +36,11 @@ from .results import write_json_atomic
 from .resume import load_finished, plain
 from .settle import SettleOptions, settle
 from .system import FmuSystem
-from .timedomain import ClassifyOptions, classify
+from .timedomain import ClassifyOptions, ClassifyResult, classify
 
 VERIFY_SCHEMA = "fmubif.verify/1"
 Axis = tuple[str, tuple[float, ...]]
+INTERFACES = ("auto", "CoSimulation", "ModelExchange")
 
 
 @dataclass(frozen=True)
@@ -49,7 +53,15 @@ class VerifyOptions:
     decades: the rate is fitted while the envelope stays within this many decades of its
         start (see `linear_rate`); the perturbation should sit that far above the noise.
     settle: the touchdown; 10 s of it, since where the equilibrium is unstable it never
-        settles and Newton finds the equilibrium from wherever the run got to."""
+        settles and Newton finds the equilibrium from wherever the run got to.
+    interface: which interface integrates the perturbed run. "auto": Co-Simulation (the FMU
+        integrates itself, harness.cosim) where the FMU can start it from a chosen state,
+        else Model Exchange with harness.timedomain; a failed Co-Simulation run is repeated
+        on Model Exchange, and its message says so.
+    tolerance: the Co-Simulation run's relative tolerance. fmubif's FMUs take their
+        absolute tolerances as it times the nominals, so 1e-8 is the Model Exchange runs'
+        absolute tolerance (1e-8 * nominal); at 1e-6 they sit only two decades below a
+        1e-4 perturbation and a slowly decaying run can seem to grow."""
 
     output: Optional[str] = None
     t_end: float = 5.0
@@ -58,6 +70,15 @@ class VerifyOptions:
     decades: float = 3.0
     samples: int = 4000
     settle: SettleOptions = SettleOptions(t_max=10.0)
+    interface: Literal["auto", "CoSimulation", "ModelExchange"] = "auto"
+    tolerance: float = 1e-8
+
+    def __post_init__(self) -> None:
+        if self.interface not in INTERFACES:
+            raise ValueError(f"interface must be one of {', '.join(map(repr, INTERFACES))}, "
+                             f"got {self.interface!r}")
+        if not 0 < self.tolerance < 1:
+            raise ValueError(f"tolerance must be in (0, 1), got {self.tolerance!r}")
 
     def classify_options(self) -> ClassifyOptions:
         return ClassifyOptions(t_end=self.t_end, amplitude=self.amplitude, rate_tol=self.rate_tol,
@@ -128,11 +149,10 @@ def verify_task(spec: RunSpec) -> dict[str, Any]:
         with FmuModel(spec.fmu, start_values=values) as model:
             system = FmuSystem(model)
             eq = settle(system, [], spec.options.settle)
-            result = classify(system, eq.x, [], output=spec.options.output,
-                              options=spec.options.classify_options())
+            result, interface = perturbed_run(system, eq.x, values, spec.options)
             rate = linear_rate(result.peak_t, result.peak_y, spec.options.decades)
             fmu = {"path": str(model.path), "guid": model.guid, "model_name": model.model_name}
-            calls = model.counters.as_dict()
+            calls = {**result.calls, **model.counters.as_dict()}  # + fmi2DoStep calls of a CS run
     except (SettleError, FmiCallError, NonFiniteError) as exc:
         return {**spec.point, "error": str(exc)}
     if rate is None:  # no oscillation: classify's fit of |output| itself stands
@@ -140,9 +160,32 @@ def verify_task(spec: RunSpec) -> dict[str, Any]:
     else:
         verdict = "m" if abs(rate) <= spec.options.rate_tol else ("u" if rate > 0 else "s")
     return {**spec.point, "verdict": verdict, "growth_rate": _finite(rate),
-            "seconds": eq.seconds + result.seconds, "output": result.output,
+            "seconds": eq.seconds + result.seconds, "output": result.output, "interface": interface,
             "success": bool(result.success), "message": f"{eq.message}; {result.message}",
             "calls": calls, "fmu": fmu}
+
+
+def perturbed_run(system: FmuSystem, x_eq: np.ndarray, values: Mapping[str, float],
+                  options: VerifyOptions) -> tuple[ClassifyResult, str]:
+    """The perturbed run from the equilibrium x_eq, on the interface `options` asks for, and
+    the interface it ran on."""
+    problem = start_problem(system.model.model_description)
+    if options.interface == "CoSimulation" and problem:
+        raise FmuError(system.model.path, f"verify cannot use Co-Simulation: {problem}")
+    if options.interface != "ModelExchange" and not problem:
+        try:
+            return classify_cosim(system, x_eq, [], values, options.output, options.classify_options(),
+                                  options.tolerance), "CoSimulation"
+        except (FmiCallError, NonFiniteError) as exc:
+            if options.interface == "CoSimulation":
+                raise
+            failure = f"Co-Simulation failed ({exc}); integrated on Model Exchange instead"
+    else:
+        failure = ""
+    result = classify(system, x_eq, [], output=options.output, options=options.classify_options())
+    if failure:
+        result.message = f"{failure}; {result.message}"
+    return result, "ModelExchange"
 
 
 def run_file(out: Path, point: Mapping[str, float]) -> Path:
@@ -154,6 +197,10 @@ def run_verify(request: VerifyRequest, progress: bool = False, out: Optional[Pat
                resume: bool = False) -> VerifyRun:
     """Every grid point's run; each finished run written to out/runs/ at once, and with
     `resume` the runs found there read back instead of computed (failures are retried)."""
+    if request.options.interface == "CoSimulation":
+        problem = start_problem(check_fmu(request.fmu))
+        if problem:
+            raise FmuError(request.fmu, f"verify cannot use Co-Simulation: {problem}")
     points = request.points()
     done: dict[int, dict[str, Any]] = {}
     resumed = []
@@ -188,10 +235,10 @@ def verify_settings(request: VerifyRequest) -> dict[str, Any]:
 
 def verify_document(run: VerifyRun) -> dict[str, Any]:
     names = [name for name, _ in run.request.axes]
-    keep = (*names, "verdict", "growth_rate", "seconds", "output", "success", "message")
+    keep = (*names, "verdict", "growth_rate", "seconds", "output", "interface", "success", "message")
     return {"schema": VERIFY_SCHEMA, "fmu": run.fmu, "axes": names,
             "fixed": dict(run.request.values), "options": plain(asdict(run.request.options)),
-            "runs": [{k: r[k] for k in keep} for r in run.runs],
+            "runs": [{k: r[k] for k in keep if k in r} for r in run.runs],  # older runs: no interface
             "failed": run.failed}
 
 
