@@ -46,10 +46,11 @@ from typing import Callable, Optional
 
 import fmpy
 import numpy as np
-from fmpy.fmi2 import FMU2Slave
 
 from harness import FmuModel, FmuSystem
 from harness.analysis import BranchRequest, run_sweep, sweep_values
+from harness.archive import check_fmu
+from harness.cosim import CoSimulation, start_problem
 from harness.settle import settle
 from harness.study import PLANS, StudyPlan
 from harness.timedomain import ClassifyOptions, envelope_rate
@@ -116,11 +117,10 @@ class CoSimulationRuns:
 
     def __init__(self, fmu: Path, plan: StudyPlan, folder: Path, deadline: float = math.inf) -> None:
         self.fmu, self.plan, self.deadline = fmu, plan, deadline
-        self.unzip = fmpy.extract(str(fmu), unzipdir=str(folder))
-        self.md = fmpy.read_model_description(self.unzip)
-        if self.md.coSimulation is None:
-            raise RuntimeError(f"{fmu}: no Co-Simulation interface")
-        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.unzip = Path(fmpy.extract(str(fmu), unzipdir=str(folder)))  # once, not per run
+        problem = start_problem(check_fmu(self.unzip))
+        if problem:
+            raise RuntimeError(f"{fmu}: cannot run Co-Simulation from a state: {problem}")
         self.runs: list[TimeDomainRun] = []
         self.models: list[FmuModel] = []
         self.systems: dict[tuple, FmuSystem] = {}
@@ -155,35 +155,20 @@ class CoSimulationRuns:
             raise ValueError(f"output {output!r} is not a state; this benchmark reads states only")
         y_eq = x_eq[names.index(output)]
         x0 = x_eq + options.amplitude * nominals
-        slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzip,
-                          modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="boundary")
-        slave.instantiate()
-        try:
-            start = {**values, **dict(zip(names, x0))}
-            slave.setReal([self.vr[n] for n in start], list(start.values()))
-            slave.setupExperiment(tolerance=RTOL, startTime=0.0)
-            slave.enterInitializationMode()
-            slave.exitInitializationMode()
-            dt = options.t_end / options.samples
-            ref = [self.vr[output]]
-            t_end, ts, ys, t = options.t_end, [0.0], [x0[names.index(output)]], 0.0
+        dt = options.t_end / options.samples
+        with CoSimulation(self.unzip, {**values, **dict(zip(names, x0))}, [output], dt, RTOL,
+                          instance_name="boundary") as cs:
+            t_end = options.t_end
             while True:
-                while t < t_end - dt / 2:
-                    if len(ts) % 200 == 0 and time.perf_counter() > self.deadline:
+                while cs.time < t_end - dt / 2:  # in chunks, to honour the deadline
+                    if time.perf_counter() > self.deadline:
                         raise BudgetExhausted
-                    slave.doStep(currentCommunicationPoint=t, communicationStepSize=dt)
-                    t += dt
-                    ts.append(t)
-                    ys.append(slave.getReal(ref)[0])
-                rate, error, change = fitted_rate(np.array(ts), np.array(ys) - y_eq,
-                                                  DISCARD, options.decades)
+                    cs.advance(min(cs.time + 200 * dt, t_end))
+                rate, error, change = fitted_rate(cs.t, cs.y[0] - y_eq, DISCARD, options.decades)
                 decided = abs(rate) > RATE_SIGMAS * error and change >= MIN_CHANGE
                 if decided or t_end >= T_MAX:
                     break
                 t_end = min(2.0 * t_end, T_MAX)
-            slave.terminate()
-        finally:
-            slave.freeInstance()
         run = TimeDomainRun(values[self.plan.parameter], rate, error, t_end, time.perf_counter() - t0, settled,
                             decided)
         self.runs.append(run)
