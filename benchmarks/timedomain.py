@@ -1,10 +1,12 @@
 """Time-domain runs: Co-Simulation (CVODE inside the FMU, fmi2DoStep) against Model Exchange
 integrated by harness.timedomain.simulate (scipy's BDF in Python, one FMI call per derivative).
 
-NoseGear, 10 s at V = 10 m/s, Fz = 20 kN, from its start values (the static equilibrium: little
-to integrate) and from them with the steering kicked by 0.01 rad (a transient like the ones
-verify classifies); TrailingWheel, 10 s from its start values (psi = 0.05 rad) at V = 3 m/s, a
-model whose derivative costs nanoseconds, for contrast. States recorded every 10 ms by both,
+NoseGear (the flexible gear, 66 states), 1 s at V = 10 m/s, Fz = 20 kN, from its start values
+(the static equilibrium: little to integrate) and from them with the steering kicked by 0.01 rad
+(a transient like the ones verify classifies; 1 s because its structural modes, 30-60 Hz and
+lightly damped, cost the Python-driven integrator ~10 s per simulated second); TrailingWheel,
+10 s from its start values (psi = 0.05 rad) at V = 3 m/s, a model whose derivative costs
+nanoseconds, for contrast. States recorded every 10 ms by both,
 both at rtol 1e-6 (the harness's default); the absolute tolerances are 1e-6 * nominal in the
 FMU and 1e-8 * nominal in the harness. Only the integration is timed, not loading and
 initialising. The final states of the two runs are compared in units of each state's nominal,
@@ -40,7 +42,7 @@ from harness.timedomain import simulate
 from .models import benchmark_fmu
 from .table import Row
 
-T_END, INTERVAL, RTOL = 10.0, 0.01, 1e-6
+INTERVAL, RTOL = 0.01, 1e-6
 REFERENCE_RTOL = 1e-10
 # The FMU's absolute tolerances are its rtol times the nominals (the FMU convention), the
 # harness's 1e-8 times them whatever its rtol: at this rtol CS has ME's absolute tolerances.
@@ -48,12 +50,12 @@ MATCHED_RTOL = 1e-8
 STATS = re.compile(r"(\d+) CVODE steps, (\d+) right-hand sides, (\d+) Jacobians \((\d+) right-hand sides in them\), "
                    r"(\d+) Newton iterations, (\d+) Newton failures, (\d+) error test failures")
 STAT_NAMES = ("steps", "rhs", "jacobians", "jacobian_rhs", "newton", "newton_failures", "error_test_failures")
-# (label, FMU, values imposed (inputs or parameters), start-state kick or None)
+# (label, FMU, values imposed (inputs or parameters), start-state kick or None, seconds simulated)
 CASES = [
-    ("NoseGear 10 s, V = 10, Fz = 20 kN, start values", "NoseGear", {"V": 10.0, "Fz": 20000.0}, None),
-    ("NoseGear 10 s, V = 10, Fz = 20 kN, steering kicked 0.01 rad", "NoseGear", {"V": 10.0, "Fz": 20000.0},
-     ("steering_angle", 0.01)),
-    ("TrailingWheel 10 s, V = 3, start values", "TrailingWheel", {"V": 3.0}, None),
+    ("NoseGear 1 s, V = 10, Fz = 20 kN, start values", "NoseGear", {"V": 10.0, "Fz": 20000.0}, None, 1.0),
+    ("NoseGear 1 s, V = 10, Fz = 20 kN, steering kicked 0.01 rad", "NoseGear", {"V": 10.0, "Fz": 20000.0},
+     ("steering_angle", 0.01), 1.0),
+    ("TrailingWheel 10 s, V = 3, start values", "TrailingWheel", {"V": 3.0}, None, 10.0),
 ]
 
 
@@ -70,7 +72,7 @@ def _logging_callbacks(messages: list[str]) -> fmi2CallbackFunctions:
     return callbacks
 
 
-def co_simulation(unzip: str, states: list[str], start: dict[str, float], rtol: float = RTOL,
+def co_simulation(unzip: str, states: list[str], start: dict[str, float], t_end: float, rtol: float = RTOL,
                   count: bool = False) -> tuple[float, np.ndarray, dict[str, int]]:
     """Seconds of the fmi2DoStep loop (a step and a read of the states every INTERVAL), the
     states read (n, steps), and with `count` CVODE's statistics from the FMU's log (empty when
@@ -87,7 +89,7 @@ def co_simulation(unzip: str, states: list[str], start: dict[str, float], rtol: 
         slave.enterInitializationMode()
         slave.exitInitializationMode()
         refs = [vr[n] for n in states]
-        steps = int(round(T_END / INTERVAL))
+        steps = int(round(t_end / INTERVAL))
         xs = []
         t0 = time.perf_counter()
         for i in range(steps):
@@ -102,10 +104,11 @@ def co_simulation(unzip: str, states: list[str], start: dict[str, float], rtol: 
     return seconds, np.array(xs).T, stats
 
 
-def model_exchange(fmu: Path, values: dict[str, float], kick) -> tuple[float, np.ndarray, list[str], np.ndarray, dict[str, int]]:
+def model_exchange(fmu: Path, values: dict[str, float], kick, t_end: float
+                   ) -> tuple[float, np.ndarray, list[str], np.ndarray, dict[str, int]]:
     """Seconds of harness.timedomain.simulate on the ME interface, the states every INTERVAL
     after the start (n, steps), names, nominals, and its counts (steps, derivative calls,
-    Jacobians)."""
+    Jacobians, whether they are exact)."""
     with FmuModel(fmu) as model:
         system = FmuSystem(model, parameters=list(values))
         p = np.array(list(values.values()))
@@ -114,12 +117,13 @@ def model_exchange(fmu: Path, values: dict[str, float], kick) -> tuple[float, np
             x0[system.state_names.index(kick[0])] += kick[1]
         before = system.counters.copy()
         t0 = time.perf_counter()
-        result = simulate(system, x0, p, T_END, t_eval=np.arange(0.0, T_END + INTERVAL / 2, INTERVAL))
+        result = simulate(system, x0, p, t_end, t_eval=np.arange(0.0, t_end + INTERVAL / 2, INTERVAL))
         seconds = time.perf_counter() - t0
         if not result.success:
             raise RuntimeError(f"ME run failed: {result.message}")
         calls = system.counters.since(before)
-        counts = {"steps": result.nsteps, "calls": calls.get("derivatives", 0), "jacobians": calls.get("jac_x", 0)}
+        counts = {"steps": result.nsteps, "calls": calls.get("derivatives", 0), "jacobians": calls.get("jac_x", 0),
+                  "exact": model.provides_directional_derivative}
         return seconds, result.x[:, 1:], list(system.state_names), np.asarray(system.nominals), counts
 
 
@@ -133,17 +137,17 @@ def cs_note(stats: dict[str, int]) -> str:
 
 def run() -> list[Row]:
     rows = []
-    for label, name, values, kick in CASES:
+    for label, name, values, kick, t_end in CASES:
         fmu = benchmark_fmu(name)
         with tempfile.TemporaryDirectory() as tmp:
             unzip = fmpy.extract(str(fmu), unzipdir=tmp)
-            me_seconds, me_x, names, nominals, me_counts = model_exchange(fmu, values, kick)
+            me_seconds, me_x, names, nominals, me_counts = model_exchange(fmu, values, kick, t_end)
             start = dict(values, **({kick[0]: kick[1]} if kick else {}))
-            cs_seconds, cs_x, _ = co_simulation(unzip, names, start)
-            _, _, stats = co_simulation(unzip, names, start, count=True)
-            matched_seconds, matched_x, _ = co_simulation(unzip, names, start, rtol=MATCHED_RTOL)
-            _, _, matched_stats = co_simulation(unzip, names, start, rtol=MATCHED_RTOL, count=True)
-            _, reference, _ = co_simulation(unzip, names, start, rtol=REFERENCE_RTOL)
+            cs_seconds, cs_x, _ = co_simulation(unzip, names, start, t_end)
+            _, _, stats = co_simulation(unzip, names, start, t_end, count=True)
+            matched_seconds, matched_x, _ = co_simulation(unzip, names, start, t_end, rtol=MATCHED_RTOL)
+            _, _, matched_stats = co_simulation(unzip, names, start, t_end, rtol=MATCHED_RTOL, count=True)
+            _, reference, _ = co_simulation(unzip, names, start, t_end, rtol=REFERENCE_RTOL)
             ratio = me_seconds / cs_seconds
             print(f"{label}: Co-Simulation {ratio:.1f}x faster than harness.timedomain.simulate")
             scale = nominals[:, None]
@@ -152,7 +156,8 @@ def run() -> list[Row]:
             rows += [
                 Row(f"{label}: ME + harness.timedomain.simulate (scipy BDF)", me_seconds, "s",
                     f"{me_counts['steps']} steps, {me_counts['calls']} model calls "
-                    f"({me_counts['jacobians']} finite-difference Jacobians)"),
+                    f"({me_counts['jacobians']} {'exact' if me_counts['exact'] else 'finite-difference'} Jacobians"
+                    f"{', not counted in them' if me_counts['exact'] else ''})"),
                 Row(f"{label}: Co-Simulation, CVODE in the FMU", cs_seconds, "s", cs_note(stats)),
                 Row(f"{label}: ME / CS time", ratio, "ratio", "target >= 10"),
                 Row(f"{label}: final states, CS vs ME", float(np.max(np.abs(cs_x[:, -1] - me_x[:, -1]) / nominals)),
