@@ -61,7 +61,8 @@ PLANS = {
     # runs are short (0.6 s: 6 to 12 shimmy periods); the perturbation (1e-4 of the nominals,
     # 1e-6 rad of steering) sits four decades above the equilibrium's noise (~1e-10 rad, the
     # FMU's constraint tolerance). The flexible gear's structural modes (30-60 Hz, 1.5-3.5 %
-    # damping) make its simulation cost ~10 s per simulated second, and its start values are
+    # damping) make its simulation cost ~3 s per simulated second on Co-Simulation (~9 s on
+    # Model Exchange through the Python integrator), and its start values are
     # the static equilibrium at rest under 20 kN, from which Newton alone reaches every grid
     # point's equilibrium in 5-20 steps: no touchdown simulation (t_max = 0), Newton only.
     "NoseGear": StudyPlan(
@@ -168,6 +169,7 @@ def _report(plan: StudyPlan, fmu: Path, branch_run: BranchRun, sweep, grid, comp
               "run it again with --overwrite.**", ""] if len(guids) > 1 else [])
     decisive = [c for c in comparisons if c.distance > MARGIN]
     verdicts = {v: sum(r["verdict"] == v for r in grid.runs) for v in "sum"}
+    on_cs = sum(r.get("interface") == "CoSimulation" for r in grid.runs)
     workers = (f"Dask scheduler {parallel.scheduler}" if parallel.scheduler
                else f"{parallel.jobs} worker process(es)" if parallel.jobs > 1 else "one process")
     lo, hi, n = plan.sweep
@@ -199,7 +201,9 @@ def _report(plan: StudyPlan, fmu: Path, branch_run: BranchRun, sweep, grid, comp
         "",
         f"Verdicts: {verdicts['s']} stable, {verdicts['u']} unstable, {verdicts['m']} marginal. "
         f"Of the {len(decisive)} runs farther than {MARGIN:.0%} from the boundary, "
-        f"{sum(c.agrees for c in decisive)} agree with the continuation's stability.",
+        f"{sum(c.agrees for c in decisive)} agree with the continuation's stability. "
+        f"{on_cs} runs were integrated by the FMU itself (Co-Simulation), "
+        f"{len(grid.runs) - on_cs} by fmubif on Model Exchange.",
         "",
         agreement_table(comparisons, MARGIN),
         "",

@@ -43,7 +43,9 @@ def test_reduced_study_writes_every_result(study: Path) -> None:
     verify = _read(study / "verify.json")
     assert verify["schema"] == "fmubif.verify/1" and len(verify["runs"]) == 6
     assert all(r["verdict"] in "sum" and r["seconds"] > 0 for r in verify["runs"])
+    assert all(r["interface"] == "CoSimulation" for r in verify["runs"])  # the FMU has CS
     report = (study / "report.md").read_text()
+    assert "6 runs were integrated by the FMU itself (Co-Simulation), 0 by fmubif" in report
     assert "| V | c | omega (rad/s) | f (Hz) | l1 | criticality |" in report
     assert "time-domain grid of 6 runs" in report
 
