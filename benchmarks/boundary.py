@@ -6,8 +6,9 @@ fixed values (damper_scale 0.03), `LOADS` loads spread over the plan's sweep ran
 its 10, so that the benchmark takes minutes; the ratio is per boundary point and does not
 depend on the count).
 
-Continuation: `run_sweep`, one branch per load from plan.start to plan.stop, with its Hopf
-points (located by the continuation to ~1e-6 in V, far inside SPEED_TOL).
+Continuation: `run_sweep`, one branch per load from plan.start to plan.stop, each settled as
+the study settles it (plan.settle), with its Hopf points (located by the continuation to
+~1e-6 in V, far inside SPEED_TOL).
 
 Time domain: for each load, one run per speed of the plan's grid of runs (its coarse grid in
 V, with the branch's ends added), then bisection of every stable/unstable change until the
@@ -206,7 +207,7 @@ def coarse_grid(plan: StudyPlan) -> list[float]:
 
 
 def continuation_boundary(fmu: Path, plan: StudyPlan, loads: list[float]) -> tuple[float, dict[float, list[float]], int]:
-    request = BranchRequest(fmu, plan.parameter, plan.start, plan.stop, dict(plan.values))
+    request = BranchRequest(fmu, plan.parameter, plan.start, plan.stop, dict(plan.values), settle=plan.settle)
     t0 = time.perf_counter()
     sweep = run_sweep(request, plan.across, loads)
     seconds = time.perf_counter() - t0

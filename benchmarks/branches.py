@@ -1,22 +1,26 @@
 """Wall-clock cost of the analysis steps on the gear: one branch, and the 10-load sweep in
-one process and in two worker processes, measured side by side."""
+one process and in two worker processes, measured side by side; every branch settled and
+continued as the study does it (harness.study.PLANS)."""
 from __future__ import annotations
 
 import time
 
 from harness.analysis import BranchRequest, run_branch, run_sweep, sweep_values
 from harness.parallel import Parallel
+from harness.study import PLANS
 
 from .models import benchmark_fmu
 from .table import Row
 
 
 def run() -> list[Row]:
-    request = BranchRequest(benchmark_fmu("NoseGear"), "V", 1.0, 80.0, {"Fz": 20000.0, "damper_scale": 0.03})
+    plan = PLANS["NoseGear"]
+    request = BranchRequest(benchmark_fmu(plan.model), plan.parameter, plan.start, plan.stop, dict(plan.values),
+                            settle=plan.settle)
     t0 = time.perf_counter()
     one = run_branch(request)
     t1 = time.perf_counter()
-    loads = sweep_values(5000.0, 40000.0, 10)
+    loads = sweep_values(*plan.sweep)
     seconds = {}
     for jobs in (1, 2):
         start = time.perf_counter()

@@ -44,6 +44,7 @@ class StudyPlan:
     grid: tuple[Range, Range]  # (parameter, across) values of the time-domain runs
     values: Mapping[str, float] = field(default_factory=dict)
     plot_state: str = "norm"
+    settle: SettleOptions = SettleOptions()  # where each branch starts (the sweep's too)
     verify: VerifyOptions = VerifyOptions()
 
 
@@ -64,11 +65,15 @@ PLANS = {
     # damping) make its simulation cost ~3 s per simulated second on Co-Simulation (~9 s on
     # Model Exchange through the Python integrator), and its start values are
     # the static equilibrium at rest under 20 kN, from which Newton alone reaches every grid
-    # point's equilibrium in 5-20 steps: no touchdown simulation (t_max = 0), Newton only.
+    # point's equilibrium in 5-20 steps: no touchdown simulation (t_max = 0), Newton only,
+    # for the runs and for the branches (whose start at V = 1 m/s, lightly damped with the
+    # tire's relaxation length 0.4 m, took 10-18 s of touchdown at loads other than 20 kN,
+    # against ~1 s for the continuation itself).
     "NoseGear": StudyPlan(
         model="NoseGear", parameter="V", start=1.0, stop=80.0, across="Fz",
         sweep=(5000.0, 40000.0, 10), grid=((5.0, 80.0, 6), (5000.0, 40000.0, 5)),
         values={"Fz": 20000.0, "damper_scale": 0.03}, plot_state="steering_angle",
+        settle=SettleOptions(t_max=0.0),
         verify=VerifyOptions(output="steering_angle", t_end=0.6, amplitude=1e-4, samples=1200,
                              settle=SettleOptions(t_max=0.0))),
 }
@@ -120,7 +125,7 @@ def run_study(out: Path, model: str = DEFAULT_MODEL, progress: bool = True,
     plan = plan or PLANS[model]
     fmu = Path(fmu) if fmu is not None else embedded_fmu(plan.model)
     request = BranchRequest(fmu=fmu, parameter=plan.parameter, start=plan.start, stop=plan.stop,
-                            values=dict(plan.values))
+                            values=dict(plan.values), settle=plan.settle)
     (glo, ghi, gn), (alo, ahi, an) = plan.grid
     verify_request = VerifyRequest(
         fmu, ((plan.parameter, tuple(sweep_values(glo, ghi, gn))),

@@ -18,6 +18,7 @@ from typing import Any, Mapping
 
 from .archive import check_fmu
 from .errors import FmuError, StudyFileError, closest_names
+from .settle import SettleOptions
 from .study import StudyPlan
 from .verify import VerifyOptions
 
@@ -46,7 +47,7 @@ OPTIONS = {
                      "\"ModelExchange\" (fmubif's) or \"auto\" (CS where the FMU can start it from a state)",
         "tolerance": "relative tolerance of a Co-Simulation run",
     },
-    "verify.settle": {
+    "settle": {
         "tol": "settled when max |f_i| / nominal_i < tol (1/s); Newton does the rest",
         "t_max": "longest touchdown simulation (s) before Newton",
         "newton_tol": "Newton stops when max |f_i| / nominal_i < newton_tol ...",
@@ -54,7 +55,7 @@ OPTIONS = {
         "max_newton": "most Newton iterations",
         "require_settled": "fail instead of polishing when the simulation does not settle",
     },
-    "verify.settle.integrator": {
+    "settle.integrator": {
         "method": "stiff integrator: \"BDF\" or \"Radau\"",
         "rtol": "relative tolerance",
         "atol": "absolute tolerance, times each state's nominal value",
@@ -62,6 +63,13 @@ OPTIONS = {
         "max_steps": "most steps of one simulation",
     },
 }
+# [settle]: where each branch starts; [verify.settle]: where each run starts (the same keys).
+OPTIONS["verify.settle"] = OPTIONS["settle"]
+OPTIONS["verify.settle.integrator"] = OPTIONS["settle.integrator"]
+# the heading comment of each table
+HEADINGS = {"settle": "the equilibrium each branch starts from: touchdown simulation, then Newton",
+            "verify": "the time-domain runs",
+            "verify.settle": "the equilibrium each run starts from (as [settle])"}
 
 
 def _toml(value: Any) -> str:
@@ -91,10 +99,11 @@ def write_config(plan: StudyPlan, fmu: Path) -> str:
         lines += [f"# {comment}", f"{key} = {_toml(top[key])}"]
     lines += ["", f"# {VALUES}", "[values]"]
     lines += [f"{_key(k)} = {_toml(float(v))}" for k, v in plan.values.items()]
-    tables = {"verify": plan.verify, "verify.settle": plan.verify.settle,
+    tables = {"settle": plan.settle, "settle.integrator": plan.settle.integrator,
+              "verify": plan.verify, "verify.settle": plan.verify.settle,
               "verify.settle.integrator": plan.verify.settle.integrator}
     for table, obj in tables.items():
-        lines += ["", f"[{table}]"]
+        lines += [""] + ([f"# {HEADINGS[table]}"] if table in HEADINGS else []) + [f"[{table}]"]
         for key, comment in OPTIONS[table].items():
             value = getattr(obj, key)
             lines += [f"# {comment}", f"# {key} = \"...\"" if value is None
@@ -190,7 +199,7 @@ def read_config(path: Path | str) -> tuple[Path, StudyPlan]:
         raise StudyFileError(path, "no such study file") from None
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise StudyFileError(path, f"not a readable TOML file: {exc}") from None
-    known = [*TOP, "values", "verify"]
+    known = [*TOP, "values", "settle", "verify"]
     _unknown(path, doc, known, "")
     for key in ("fmu", "parameter", "start", "stop", "across", "sweep", "grid"):
         if key not in doc:
@@ -214,6 +223,7 @@ def read_config(path: Path | str) -> tuple[Path, StudyPlan]:
         grid=(_range(path, "grid", grid[0]), _range(path, "grid", grid[1])),
         values={k: _number(path, f"values.{k}", v) for k, v in values.items()},
         plot_state=doc.get("plot_state", "norm"),
+        settle=_options(path, doc.get("settle", {}), SettleOptions(), "settle"),
         verify=_options(path, doc.get("verify", {}), VerifyOptions(), "verify"))
     names = [v.name for v in md.modelVariables]
     checks = [("parameter", plan.parameter), ("across", plan.across),

@@ -345,3 +345,34 @@ def test_fixed_parameters_rebuild_the_gear(gear_fmu, fixed):
         assert x[g.index["stroke"]] == pytest.approx(hand_stroke(p, 20e3), abs=6e-5)
     finally:
         g.close()
+
+
+@pytest.mark.parametrize("Fz", [5000.0, 40000.0])
+def test_newton_alone_finds_the_touchdown_equilibrium_of_every_branch_start(gear_fmu, Fz):
+    """The study starts its branches by Newton alone (PLANS["NoseGear"].settle: t_max = 0),
+    from the start values (the static equilibrium at rest under 20 kN). At the sweep's
+    extreme loads and the branches' first speed, that is the equilibrium the touchdown
+    simulation settles to (settle tol 1e-3 1/s, then the same Newton): every state within
+    1e-9 of its nominal, though the load moves the gear by 0.4-1.7 nominals. Measured: gaps
+    4.6e-13 (5 kN, 19 Newton iterations; touchdown 2.2 s simulated) and 1.1e-12 (40 kN, 9;
+    2.3 s), the Newton's own precision."""
+    from harness.fmu import FmuModel
+    from harness.settle import SettleOptions, settle
+    from harness.study import PLANS
+    from harness.system import FmuSystem
+
+    plan = PLANS["NoseGear"]
+    assert plan.settle.t_max == 0.0
+    with FmuModel(gear_fmu, start_values={**plan.values, "Fz": Fz}) as model:
+        system = FmuSystem(model, [plan.parameter])
+        newton_only = settle(system, [plan.start], plan.settle)
+        touchdown = settle(system, [plan.start], SettleOptions())
+        start = system.start_state([plan.start])
+        nominals = np.asarray(system.nominals)
+    gap, moved = np.abs(newton_only.x - touchdown.x) / nominals, np.abs(touchdown.x - start) / nominals
+    print(f"Fz = {Fz:g}: Newton {newton_only.newton_iterations} iterations, touchdown "
+          f"{touchdown.t_settle:.3g} s simulated; largest gap {gap.max():.2e}, moved {moved.max():.3g} nominals")
+    assert touchdown.settled and touchdown.t_settle > 0.5, touchdown.message
+    assert newton_only.success, newton_only.message
+    np.testing.assert_array_less(gap, 1e-9)
+    assert moved.max() > 0.1  # the load did move the gear: the comparison is not trivial

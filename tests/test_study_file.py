@@ -36,7 +36,8 @@ def _write_config(capsys: pytest.CaptureFixture, *args: str) -> str:
 
 def test_every_option_has_a_key_with_a_comment() -> None:
     for table, cls in (("verify", VerifyOptions), ("verify.settle", SettleOptions),
-                       ("verify.settle.integrator", IntegratorOptions)):
+                       ("verify.settle.integrator", IntegratorOptions), ("settle", SettleOptions),
+                       ("settle.integrator", IntegratorOptions)):
         nested = {f.name for f in dataclasses.fields(cls) if dataclasses.is_dataclass(f.default)}
         assert set(OPTIONS[table]) | nested == {f.name for f in dataclasses.fields(cls)}, table
 
@@ -99,7 +100,7 @@ def good(tmp_path: Path, capsys: pytest.CaptureFixture) -> str:
 @pytest.mark.parametrize("old, new, words", [
     ("sweep = ", "sweeep = ", ["key 'sweeep'", "unknown key", "did you mean 'sweep'"]),
     ("t_end = ", "t_ned = ", ["key 'verify.t_ned'", "did you mean 't_end'"]),
-    ("rtol = ", "rtoll = ", ["key 'verify.settle.integrator.rtoll'", "did you mean 'rtol'"]),
+    ("rtol = ", "rtoll = ", ["key 'settle.integrator.rtoll'", "did you mean 'rtol'"]),
     ('across = "c"', 'across = "cc"', ["key 'across'", "variable 'cc'", "did you mean 'c'"]),
     ("c3 = 1.0", "c33 = 1.0", ["key 'values.c33'", "variable 'c33'", "did you mean 'c3'"]),
     ('output = "psi"', 'output = "psii"', ["key 'verify.output'", "did you mean 'psi'"]),
