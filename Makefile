@@ -12,9 +12,11 @@ study: $(INSTALLED)
 	$(BIN)/fmubif study --out out/study --overwrite
 
 # One BLAS thread: the tests' small dense solves only slow down when threads fight for 2 cores.
+# FMUBIF_SANITIZED_FMUS (relative to this folder): NoseGear.fmu built with AddressSanitizer and
+# UBSan beside the package's FMUs, for tests/test_faults_memcheck.py.
 test: $(INSTALLED)
 	ctest --test-dir build/wheel --output-on-failure --no-tests=error
-	OPENBLAS_NUM_THREADS=1 $(BIN)/pytest
+	OPENBLAS_NUM_THREADS=1 FMUBIF_SANITIZED_FMUS=build/wheel/sanitized/fmus $(BIN)/pytest
 
 system:
 	@dpkg -s $(SYSTEM_PACKAGES) >/dev/null 2>&1 || { \
