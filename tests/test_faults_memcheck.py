@@ -2,8 +2,9 @@
 (tests/fixtures/memcheck/derivatives_driver.c) that calls an FMU binary with random states.
 
 - valgrind memcheck (invalid access, uninitialised reads, leaks) on the normal binaries:
-  TrailingWheel 10,000 calls; NoseGear 1,000, since a gear call costs ~35 ms under valgrind
-  (FMUBIF_MEMCHECK_GEAR_CALLS=10000 runs the issue's 10,000, about 6 minutes).
+  TrailingWheel 10,000 calls; NoseGear 1,000 (about a minute: ~35 ms a call and ~1.5 s a
+  directional derivative under valgrind; FMUBIF_MEMCHECK_GEAR_CALLS=10000 runs the issue's 10,000,
+  about 10 minutes).
 - AddressSanitizer + UndefinedBehaviorSanitizer (invalid access, leaks, undefined behaviour; not
   uninitialised reads) on NoseGear.fmu built with them (fmu_src's sanitized_gear target, found
   in FMUBIF_SANITIZED_FMUS, which `make test` sets): the issue's 10,000 calls in about a minute
@@ -38,8 +39,9 @@ DRIVER = Path(__file__).parent / "fixtures" / "memcheck" / "derivatives_driver.c
 CACHE = Path(__file__).parent / ".cache"
 CALLS = 10_000
 # The flexible gear costs ~1 ms a call natively and ~35 ms under memcheck: CI runs 1,000 calls
-# under valgrind (35 s) and the issue's 10,000 under the sanitizers (below);
-# FMUBIF_MEMCHECK_GEAR_CALLS=10000 runs 10,000 under valgrind too (about 6 minutes).
+# under valgrind (about a minute with the directional derivatives) and the issue's 10,000 under
+# the sanitizers (below); FMUBIF_MEMCHECK_GEAR_CALLS=10000 runs 10,000 under valgrind too (about
+# 10 minutes).
 GEAR_CALLS = int(os.environ.get("FMUBIF_MEMCHECK_GEAR_CALLS", "1000"))
 GEAR_V, GEAR_FZ = 10.0, 20e3
 VALGRIND = shutil.which("valgrind")
