@@ -4,7 +4,7 @@ integrated by harness.timedomain.simulate (scipy's BDF in Python, one FMI call p
 NoseGear (the flexible gear, 66 states), 1 s at V = 10 m/s, Fz = 20 kN, from its start values
 (the static equilibrium: little to integrate) and from them with the steering kicked by 0.01 rad
 (a transient like the ones verify classifies; 1 s because its structural modes, 30-60 Hz and
-lightly damped, cost the Python-driven integrator ~10 s per simulated second); TrailingWheel,
+lightly damped, cost the Python-driven integrator 5-10 s per simulated second); TrailingWheel,
 10 s from its start values (psi = 0.05 rad) at V = 3 m/s, a model whose derivative costs
 nanoseconds, for contrast. States recorded every 10 ms by both,
 both at rtol 1e-6 (the harness's default); the absolute tolerances are 1e-6 * nominal in the

@@ -62,7 +62,7 @@ PLANS = {
     # runs are short (0.6 s: 6 to 12 shimmy periods); the perturbation (1e-4 of the nominals,
     # 1e-6 rad of steering) sits four decades above the equilibrium's noise (~1e-10 rad, the
     # FMU's constraint tolerance). The flexible gear's structural modes (30-60 Hz, 1.5-3.5 %
-    # damping) make its simulation cost ~3 s per simulated second on Co-Simulation (~9 s on
+    # damping) make its simulation cost 1-3 s per simulated second on Co-Simulation (5-10 s on
     # Model Exchange through the Python integrator), and its start values are
     # the static equilibrium at rest under 20 kN, from which Newton alone reaches every grid
     # point's equilibrium in 5-20 steps: no touchdown simulation (t_max = 0), Newton only,
