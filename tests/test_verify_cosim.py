@@ -14,7 +14,8 @@ import pytest
 from harness.archive import check_fmu
 from harness.cosim import CoSimulation, classify_cosim, start_problem
 from harness.embedded import embedded_fmu
-from harness.errors import FmuError, UnknownVariableError
+from harness import verify
+from harness.errors import FmiCallError, FmuError, UnknownVariableError
 from harness.fmu import FmuModel
 from harness.settle import SettleOptions
 from harness.study import PLANS
@@ -129,3 +130,18 @@ def test_the_gear_verifies_alike_on_both_interfaces(gear_fmu):
     assert [r["interface"] for r in runs] == ["CoSimulation", "ModelExchange"]
     assert runs[0]["verdict"] == runs[1]["verdict"] == "u"
     assert runs[0]["growth_rate"] == pytest.approx(runs[1]["growth_rate"], rel=0.01)
+
+
+def test_a_failed_cosimulation_run_is_repeated_on_model_exchange(trailing_wheel_fmu, monkeypatch):
+    """Under "auto" a CS run that fails (here: fmi2DoStep returning fmi2Error, simulated by
+    monkeypatching, since our FMUs do not fail there) is run again on ME, and the run's message
+    says why; demanded explicitly, the failure is the run's error instead."""
+    def failing(*args, **kwargs):
+        raise FmiCallError(trailing_wheel_fmu, "fmi2DoStep", 3, ["CVODE: too much work"])
+
+    monkeypatch.setattr(verify, "classify_cosim", failing)
+    record = verify_task(RunSpec(trailing_wheel_fmu, {"V": 3.0}, {}, OPTIONS))
+    assert record["interface"] == "ModelExchange" and record["verdict"] == "s"
+    assert "Co-Simulation failed (" in record["message"] and "CVODE: too much work" in record["message"]
+    demanded = verify_task(RunSpec(trailing_wheel_fmu, {"V": 3.0}, {}, replace(OPTIONS, interface="CoSimulation")))
+    assert "fmi2DoStep returned fmi2Error" in demanded["error"]
