@@ -29,6 +29,7 @@ from .isolation import IsolationOptions
 from .parallel import Parallel, SchedulerError
 from .plots import draw_all
 from .resume import ResumeError, prepare_folder
+from .settle import SettleOptions
 from .study import PLANS, StudyPlan, plan_with, run_study
 from .study_file import read_config, write_config
 from .verify import INTERFACES, VerifyOptions, VerifyRequest, run_verify, verify_settings, write_verify
@@ -163,8 +164,9 @@ def _request(args: argparse.Namespace) -> BranchRequest:
         raise argparse.ArgumentTypeError(f"{' and '.join(missing)} needed with an FMU of your own")
     args.plot_state = args.plot_state or "norm"
     return BranchRequest(fmu=fmu, parameter=args.param, start=args.start, stop=args.stop,
-                         values=values, points=args.points, isolate=args.isolate,
-                         isolation=IsolationOptions(call_timeout=args.call_timeout))
+                         values=values, points=args.points,
+                         settle=plan.settle if args.fmu is None else SettleOptions(),
+                         isolate=args.isolate, isolation=IsolationOptions(call_timeout=args.call_timeout))
 
 
 def _ended_early(runs: list[BranchRun], command: str) -> int:
@@ -262,6 +264,7 @@ def add_verify_arguments(parser: argparse.ArgumentParser) -> None:
                              "start it from a state (default %(default)s)")
     parser.add_argument("--tolerance", type=float, default=options.tolerance,
                         help="relative tolerance of a Co-Simulation run (default %(default)s)")
+    add_isolation_arguments(parser)
     _add_output(parser, resumable=True)
 
 
@@ -283,7 +286,8 @@ def _verify_request(args: argparse.Namespace) -> VerifyRequest:
                                 settle=replace(VerifyOptions().settle, t_max=args.touchdown))
     options = replace(options, interface=args.interface, tolerance=args.tolerance)
     values = {k: v for k, v in values.items() if k not in {name for name, _ in axes}}
-    return VerifyRequest(fmu, axes, values, options)
+    return VerifyRequest(fmu, axes, values, options, isolate=args.isolate,
+                         isolation=IsolationOptions(call_timeout=args.call_timeout))
 
 
 @interruptible

@@ -28,8 +28,8 @@ import numpy as np
 
 from .archive import check_fmu
 from .cosim import classify_cosim, start_problem
-from .errors import FmiCallError, FmuError, NonFiniteError, SettleError
-from .fmu import FmuModel
+from .errors import FmiCallError, FmuError, FmuWorkerError, NonFiniteError, SettleError
+from .isolation import IsolatedFmuSystem, IsolationOptions, open_system, should_isolate
 from .parallel import Parallel, run_tasks
 from .plots import interval_edges
 from .results import write_json_atomic
@@ -41,6 +41,8 @@ from .timedomain import ClassifyOptions, ClassifyResult, classify
 VERIFY_SCHEMA = "fmubif.verify/1"
 Axis = tuple[str, tuple[float, ...]]
 INTERFACES = ("auto", "CoSimulation", "ModelExchange")
+ISOLATED = ("it runs isolated, and Co-Simulation would load it into this process "
+            "(--no-isolate allows it)")
 
 
 @dataclass(frozen=True)
@@ -93,6 +95,8 @@ class VerifyRequest:
     axes: tuple[Axis, Axis]
     values: Mapping[str, float] = field(default_factory=dict)
     options: VerifyOptions = VerifyOptions()
+    isolate: Optional[bool] = None  # a worker process; None: for FMUs not built by fmubif
+    isolation: IsolationOptions = IsolationOptions()
 
     def points(self) -> list[dict[str, float]]:
         (a, av), (b, bv) = self.axes
@@ -107,6 +111,8 @@ class RunSpec:
     point: Mapping[str, float]
     values: Mapping[str, float]
     options: VerifyOptions
+    isolate: Optional[bool] = None
+    isolation: IsolationOptions = IsolationOptions()
 
 
 @dataclass
@@ -141,19 +147,20 @@ def linear_rate(peak_t: np.ndarray, peak_y: np.ndarray, decades: float) -> Optio
 
 def verify_task(spec: RunSpec) -> dict[str, Any]:
     """Touchdown, transient, classification of one grid point: a verify.json run, or
-    {"error": ...} when the FMU finds no equilibrium there."""
+    {"error": ...} when the FMU finds no equilibrium there, fails, or (isolated) crashes or
+    hangs."""
     values = {**spec.values, **spec.point}
     try:
         # every value before initialisation: cheap for every kind of variable, and the
         # FMU computes its start (touchdown) state with them
-        with FmuModel(spec.fmu, start_values=values) as model:
-            system = FmuSystem(model)
+        with open_system(spec.fmu, [], values, isolate=spec.isolate, options=spec.isolation) as system:
+            model = system.model
             eq = settle(system, [], spec.options.settle)
             result, interface = perturbed_run(system, eq.x, values, spec.options)
             rate = linear_rate(result.peak_t, result.peak_y, spec.options.decades)
             fmu = {"path": str(model.path), "guid": model.guid, "model_name": model.model_name}
             calls = {**result.calls, **model.counters.as_dict()}  # + fmi2DoStep calls of a CS run
-    except (SettleError, FmiCallError, NonFiniteError) as exc:
+    except (SettleError, FmiCallError, NonFiniteError, FmuWorkerError) as exc:
         return {**spec.point, "error": str(exc)}
     if rate is None:  # no oscillation: classify's fit of |output| itself stands
         rate, verdict = result.rate, result.verdict
@@ -165,11 +172,14 @@ def verify_task(spec: RunSpec) -> dict[str, Any]:
             "calls": calls, "fmu": fmu}
 
 
-def perturbed_run(system: FmuSystem, x_eq: np.ndarray, values: Mapping[str, float],
+def perturbed_run(system: FmuSystem | IsolatedFmuSystem, x_eq: np.ndarray, values: Mapping[str, float],
                   options: VerifyOptions) -> tuple[ClassifyResult, str]:
     """The perturbed run from the equilibrium x_eq, on the interface `options` asks for, and
-    the interface it ran on."""
+    the interface it ran on. An isolated FMU runs on Model Exchange, through its worker: a
+    Co-Simulation run would load the FMU into this process."""
     problem = start_problem(system.model.model_description)
+    if isinstance(system, IsolatedFmuSystem):
+        problem = problem or ISOLATED
     if options.interface == "CoSimulation" and problem:
         raise FmuError(system.model.path, f"verify cannot use Co-Simulation: {problem}")
     if options.interface != "ModelExchange" and not problem:
@@ -198,7 +208,9 @@ def run_verify(request: VerifyRequest, progress: bool = False, out: Optional[Pat
     """Every grid point's run; each finished run written to out/runs/ at once, and with
     `resume` the runs found there read back instead of computed (failures are retried)."""
     if request.options.interface == "CoSimulation":
-        problem = start_problem(check_fmu(request.fmu))
+        md = check_fmu(request.fmu)
+        isolated = request.isolate if request.isolate is not None else should_isolate(md)
+        problem = ISOLATED if isolated else start_problem(md)
         if problem:
             raise FmuError(request.fmu, f"verify cannot use Co-Simulation: {problem}")
     points = request.points()
@@ -218,7 +230,8 @@ def run_verify(request: VerifyRequest, progress: bool = False, out: Optional[Pat
         if out is not None and "error" not in record:
             write_json_atomic(run_file(out, points[i]), record, overwrite)
 
-    specs = [RunSpec(request.fmu, points[i], dict(request.values), request.options) for i in todo]
+    specs = [RunSpec(request.fmu, points[i], dict(request.values), request.options, request.isolate,
+                     request.isolation) for i in todo]
     run_tasks(verify_task, specs, finished, parallel, progress, description="time-domain runs")
     records = [done[i] for i in range(len(points))]
     runs = [r for r in records if "error" not in r]
@@ -230,7 +243,8 @@ def verify_settings(request: VerifyRequest) -> dict[str, Any]:
     """What determines the runs, for a resumable folder's manifest."""
     return {"fmu": str(Path(request.fmu).resolve()), "guid": check_fmu(request.fmu).guid,
             "axes": [[name, list(values)] for name, values in request.axes],
-            "values": dict(request.values), "options": asdict(request.options)}
+            "values": dict(request.values), "options": asdict(request.options),
+            "isolate": request.isolate}
 
 
 def verify_document(run: VerifyRun) -> dict[str, Any]:

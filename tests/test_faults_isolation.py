@@ -10,6 +10,7 @@ import signal
 import tempfile
 import threading
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +26,7 @@ from harness.fmu import FmuModel
 from harness.isolation import IsolatedFmuSystem, IsolationOptions, open_system, should_isolate
 from harness.settle import SettleOptions, settle
 from harness.system import FmuSystem
+from harness.verify import VerifyOptions, VerifyRequest, run_verify
 
 CACHE = Path(__file__).parent / ".cache"
 FAULTS = {"segfault": 1, "abort": 2, "hang": 3, "nan": 4, "error": 5, "nan_der": 6}
@@ -288,3 +290,22 @@ def test_isolation_overhead_is_a_round_trip_per_call(trailing_wheel_fmu, capsys)
         print("\nTrailingWheel, seconds per call    in process   isolated   ratio   overhead")
         for method, a, b in rows:
             print(f"  {method:<32} {a * 1e6:8.1f} us {b * 1e6:8.1f} us {b / a:6.1f}x {(b - a) * 1e6:7.1f} us")
+
+
+def test_verify_records_a_crashed_and_a_hung_run_and_computes_the_others(faulty, tmp_path):
+    """Time-domain runs isolate as sweeps do (Faulty says another tool made it): a run whose
+    FMU segfaults or hangs is a failed run naming the signal or the time limit, the other runs
+    are computed and written; an isolated FMU runs on Model Exchange (through its worker), and
+    demanding Co-Simulation for it is refused before any run."""
+    options = VerifyOptions(t_end=1.0, samples=400, settle=SettleOptions(t_max=0.0))
+    request = VerifyRequest(faulty, (("k", (4.0,)), ("fault", (0.0, FAULTS["segfault"], FAULTS["hang"]))),
+                            {"fault_at": 20}, options, isolation=IsolationOptions(call_timeout=2.0))
+    # evaluation 20 falls inside the perturbed run (a run takes ~60)
+    run = run_verify(request, out=tmp_path)
+    assert [r["fault"] for r in run.runs] == [0.0] and run.runs[0]["verdict"] == "s"
+    assert run.runs[0]["interface"] == "ModelExchange"
+    assert [f["fault"] for f in run.failed] == [1.0, 3.0]
+    assert "killed by SIGSEGV" in run.failed[0]["error"] and "time limit of 2 s" in run.failed[1]["error"]
+    assert [p.name for p in (tmp_path / "runs").iterdir()] == ["k=4,fault=0.json"]
+    with pytest.raises(FmuError, match="verify cannot use Co-Simulation: it runs isolated"):
+        run_verify(replace(request, options=replace(options, interface="CoSimulation")))
