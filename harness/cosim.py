@@ -72,11 +72,18 @@ class CoSimulation:
         self._folder = None if self.path.is_dir() else archive.extract(self.path)
         self._slave: Optional[FMU2Slave] = None
         try:
-            self._slave = FMU2Slave(guid=md.guid, unzipDirectory=str(self._folder or self.path),
-                                    modelIdentifier=identifier, instanceName=instance_name or identifier)
+            try:  # fmpy raises bare exceptions when the binary does not load or instantiate
+                self._slave = FMU2Slave(guid=md.guid, unzipDirectory=str(self._folder or self.path),
+                                        modelIdentifier=identifier, instanceName=instance_name or identifier)
+            except Exception as exc:
+                raise FmuError(self.path, f"cannot load the binary: {exc}") from exc
             self._callbacks = logging_callbacks(self._log)  # the C side keeps a pointer
-            self._call("fmi2Instantiate", lambda: self._slave.instantiate(callbacks=self._callbacks,
-                                                                          loggingOn=True))
+            self._log.current = []
+            try:
+                self._slave.instantiate(callbacks=self._callbacks, loggingOn=True)
+            except Exception as exc:
+                raise FmiCallError(self.path, "fmi2Instantiate", 3, self._log.current,
+                                   context="returned NULL for Co-Simulation; wrong GUID or a broken binary?") from exc
             wanted = problem_categories(md)
             if wanted:
                 self._call("fmi2SetDebugLogging", lambda: self._slave.setDebugLogging(True, wanted))
@@ -99,8 +106,6 @@ class CoSimulation:
             return thunk()
         except FMICallException as exc:
             raise FmiCallError(self.path, function, exc.status, self._log.current, context=context) from None
-        except OSError as exc:  # fmpy's load of the binary, or a NULL instance
-            raise FmuError(self.path, f"{function} failed: {exc}") from exc
 
     def _read(self) -> list[float]:
         values = self._call("fmi2GetReal", lambda: self._slave.getReal(self._refs))

@@ -4,6 +4,7 @@ Exchange; FMUs without a usable Co-Simulation interface fall back to Model Excha
 refused when Co-Simulation is demanded."""
 from __future__ import annotations
 
+import tempfile
 import zipfile
 from dataclasses import replace
 from pathlib import Path
@@ -145,3 +146,22 @@ def test_a_failed_cosimulation_run_is_repeated_on_model_exchange(trailing_wheel_
     assert "Co-Simulation failed (" in record["message"] and "CVODE: too much work" in record["message"]
     demanded = verify_task(RunSpec(trailing_wheel_fmu, {"V": 3.0}, {}, replace(OPTIONS, interface="CoSimulation")))
     assert "fmi2DoStep returned fmi2Error" in demanded["error"]
+
+
+def test_a_cosimulation_instance_refused_by_the_binary_names_the_fmu(trailing_wheel_fmu, tmp_path, monkeypatch):
+    """A model description whose GUID the binary does not know: fmi2Instantiate returns NULL,
+    which is an FmiCallError naming the file and the function, and nothing is left extracted."""
+    fmu = tmp_path / "WrongGuid.fmu"
+    with zipfile.ZipFile(trailing_wheel_fmu) as src, zipfile.ZipFile(fmu, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == "modelDescription.xml":
+                guid = check_fmu(trailing_wheel_fmu).guid
+                data = data.decode().replace(guid, "{00000000-0000-0000-0000-000000000000}").encode()
+            dst.writestr(item, data)
+    scratch = tmp_path / "scratch"
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))  # where the extraction goes
+    with pytest.raises(FmiCallError, match=r"WrongGuid.fmu: fmi2Instantiate returned fmi2Error \(returned NULL"):
+        CoSimulation(fmu, {"V": 3.0}, ["psi"], 0.01, 1e-8)
+    assert list(scratch.iterdir()) == []
