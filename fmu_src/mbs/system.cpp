@@ -492,10 +492,11 @@ bool System::lu_near(double distance) const {
 }
 
 // J_ X = B (J_ at the current q) with lu_ of a nearby J, plus iterative refinement: each step
-// removes the part of the error due to the difference of the two matrices. false when it does
-// not converge to round-off (the caller then factorises J_ and solves again).
-bool System::solve_refined(int cols) {
-  auto B = B_.leftCols(cols), X = X_.leftCols(cols), R = Res_.leftCols(cols), D = D_.leftCols(cols);
+// removes the part of the error due to the difference of the two matrices; R and D are the
+// caller's workspace (residual and correction). false when it does not converge to round-off
+// (the caller then factorises J_ and solves again).
+template <class BT, class XT, class RT, class DT>
+bool System::refined_solve(const BT& B, XT&& X, RT&& R, DT&& D) {
   X = lu_.solve(B);
   if (q_lu_ == q_) return X.allFinite();
   double last = INFINITY;
@@ -512,6 +513,10 @@ bool System::solve_refined(int cols) {
     last = d;
   }
   return false;
+}
+
+bool System::solve_refined(int cols) {
+  return refined_solve(B_.leftCols(cols), X_.leftCols(cols), Res_.leftCols(cols), D_.leftCols(cols));
 }
 
 // J^T y = b with lu_ (J = P^T L U): U^T L^T P y = b, by two in-place triangular solves (Eigen's
@@ -803,24 +808,6 @@ void System::quadratic_terms(const VectorXd& v, VectorXd& h) {
   for (int i = 0; i < ni; ++i) h(nc + i) = independent_[i]->evaluate(kin_p_).h;
 }
 
-bool System::refine(const MatrixXd& B, MatrixXd& X, int cols) {
-  X = lu_.solve(B);
-  if (q_lu_ == q_) return X.allFinite();
-  double last = INFINITY;
-  for (int k = 0; k < max_refinements; ++k) {
-    dRes_ = B;
-    dRes_.noalias() -= J_ * X;
-    dD_ = lu_.solve(dRes_);
-    X += dD_;
-    if (!X.allFinite()) return false;
-    const double d = dD_.cwiseAbs().maxCoeff(), x = X.cwiseAbs().maxCoeff();
-    if (d <= 1e-13 * x || (d <= 1e-10 * x && d > 0.3 * last)) return true;
-    last = d;
-  }
-  (void)cols;
-  return false;
-}
-
 SolveReport System::solve_tangents(const MatrixXd& dx, const MatrixXd& dxd, MatrixXd& dxdd) {
   const int n = n_coordinates(), nc = n_constraints(), ni = n_independent(), L = static_cast<int>(dx.cols());
   SolveReport rep = report_;
@@ -834,9 +821,9 @@ SolveReport System::solve_tangents(const MatrixXd& dx, const MatrixXd& dxd, Matr
   if (L > kLanes || dx.rows() != ni || dxd.rows() != ni || dxd.cols() != L)
     return fail("dx, dxd must be n_independent x L with L <= " + std::to_string(kLanes));
   auto solve_J = [&](MatrixXd& X) {  // J_ X = dB_ with the solve's factorisation
-    if (refine(dB_, X, L)) return true;
+    if (refined_solve(dB_, X, dRes_, dD_)) return true;
     factorize();
-    return refine(dB_, X, L);
+    return refined_solve(dB_, X, dRes_, dD_);
   };
   auto element_names = [&]() {
     std::string names = bad_force_.empty() ? "" : bad_force_;

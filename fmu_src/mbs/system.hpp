@@ -270,8 +270,7 @@ class System {
   template <class T>
   void applied_of(const KinematicsT<T>& kin, const VecXT<T>& q, const VecXT<T>& qd, VecXT<T>& Q);
   void mass_times(const VecXT<Dual>& q, const VectorXd& a, VecXT<Dual>& out) const;  // M(q) a
-  bool refine(const MatrixXd& B, MatrixXd& X, int cols);
-  void quadratic_terms(const VectorXd& v, VectorXd& h);  // rows' and coordinates' h at (q, v)  // J_ X = B for tangents (dRes_, dD_)
+  void quadratic_terms(const VectorXd& v, VectorXd& h);  // rows' and coordinates' h at (q, v)
   void scatter(const ScalarExpr& e, MatrixXd& J, int row) const;
   std::string row_name(int row) const;
   void prepare();                          // size the workspace once the system is complete
@@ -279,9 +278,12 @@ class System {
   void assemble_jacobian();                // J_ from rows_ and coord_rows_
   void factorize();                        // lu_ of J_ at q_
   bool lu_near(double distance) const;     // lu_ valid and |q - q_lu| <= distance max(1, |q|)
-  bool solve_refined(int cols);
+  // J_ X = B with lu_ of a nearby J, refined against J_ (R, D: workspace of B's shape)
+  template <class BT, class XT, class RT, class DT>
+  bool refined_solve(const BT& B, XT&& X, RT&& R, DT&& D);
+  bool solve_refined(int cols);            // refined_solve for X_ = B_ (first cols columns)
   template <class In, class Out>
-  void transposed_solve(const In& b, Out&& y);  // J^T y = b with lu_  // J_ X_ = B_ (first cols columns) with lu_, refined against J_
+  void transposed_solve(const In& b, Out&& y);  // J^T y = b with lu_
   void assemble_mass_matrix(MatrixXd& M) const;
   void quadratic_velocity_forces(VectorXd& Qv) const;
   void applied_forces(VectorXd& Q);
