@@ -10,13 +10,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from continuation import ContinuationOptions, FunctionSystem, continue_equilibrium
+from continuation import ContinuationOptions, FunctionSystem, Steps, continue_equilibrium
 
 
 def brusselator(A: float):
     def f(x, p):
         return np.array([p[0] - (p[1] + 1) * x[0] + x[0] ** 2 * x[1], p[1] * x[0] - x[0] ** 2 * x[1]])
-    opts = ContinuationOptions(parameter="B", p_min=0.5, p_max=A * A + 4, ds=0.05)
+    opts = ContinuationOptions(parameter="B", p_min=0.5, p_max=A * A + 4, steps=Steps(ds=0.05))
     return FunctionSystem(f, 2, ["A", "B"]), [A, 0.5 / A], [A, 0.5], opts, 1 + A * A, A
 
 
@@ -25,7 +25,7 @@ def lorenz(sigma: float, b: float):
         return np.array([sigma * (x[1] - x[0]), p[0] * x[0] - x[1] - x[0] * x[2], x[0] * x[1] - b * x[2]])
     r = sigma * (sigma + b + 3) / (sigma - b - 1)
     c = np.sqrt(b)
-    opts = ContinuationOptions(parameter="r", p_min=2.0, p_max=r + 5, ds=0.1, ds_max=2.0)
+    opts = ContinuationOptions(parameter="r", p_min=2.0, p_max=r + 5, steps=Steps(ds=0.1, ds_max=2.0))
     return FunctionSystem(f, 3, ["r"]), [c, c, 1.0], [2.0], opts, r, np.sqrt(b * (sigma + r))
 
 
@@ -42,7 +42,7 @@ def blocks(n: int, dense: bool, p_star: float = 1.2345, b0: float = 3.7):
         dy[i] = a * y[i] - b * y[i + 1]
         dy[i + 1] = b * y[i] + a * y[i + 1]
         return Q @ dy - (x @ x) * x
-    opts = ContinuationOptions(parameter="p", p_min=0.0, p_max=2.0, ds=0.1, ds_max=0.4,
+    opts = ContinuationOptions(parameter="p", p_min=0.0, p_max=2.0, steps=Steps(ds=0.1, ds_max=0.4),
                                dense_max_n=n if dense else n - 1)
     return FunctionSystem(f, n, ["p"]), np.zeros(n), [0.0], opts, p_star, b0
 

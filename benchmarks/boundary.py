@@ -51,8 +51,8 @@ import numpy as np
 
 from harness import FmuModel, FmuSystem
 from harness.analysis import BranchRequest, run_sweep, sweep_values
-from harness.archive import check_fmu
 from harness.cosim import CoSimulation, start_problem
+from harness.fmi.archive import check_fmu
 from harness.settle import settle
 from harness.study import PLANS, StudyPlan
 from harness.timedomain import ClassifyOptions, WindowOptions, judge_rate, run_until_decided

@@ -20,7 +20,7 @@ import numpy as np
 from continuation import continue_equilibrium
 from harness import FmuModel, FmuSystem, JacobianOptions
 from harness.analysis import BranchRequest, continuation_options, measure_noise, run_branch
-from harness.archive import check_fmu
+from harness.fmi.archive import check_fmu
 from harness.settle import settle
 from tests.fixtures.brusselator_chain import HOPF_B
 

@@ -1,5 +1,5 @@
 """Cost of one derivative call and of one Jacobian, through the harness and inside the FMU,
-with the FMI calls made by the compiled loops of harness.fastcall and made from Python.
+with the FMI calls made by the compiled loops of harness.fmi.fastcall and made from Python.
 
 The FMU-only time comes from driver.c, compiled here and calling the same binary from C;
 the share of a harness call spent inside the FMU is their ratio, measured in the same run.

@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 from typing import Optional
 
-from harness.embedded import FMU_DIR, embedded_fmu, embedded_fmus
+from harness.fmi.embedded import FMU_DIR, embedded_fmu, embedded_fmus
 from tests.fixtures.brusselator_chain import brusselator_chain_fmu
 
 ENV = "FMUBIF_BENCHMARK_FMUS"

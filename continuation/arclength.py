@@ -28,7 +28,7 @@ import scipy.linalg as sla
 from . import events as ev
 from .branch import Branch, BranchPoint, SpecialPoint
 from .eigen import EigenSolver, is_complex, stability, unstable_count
-from .newton import bordered_matrix, factor, solve_bordered
+from .newton import StepFailure, bordered_matrix, factor, solve_bordered
 from .normal_form import criticality, first_lyapunov_estimate
 from .options import ContinuationOptions
 from .step_control import StepControl
@@ -50,10 +50,6 @@ def _nearest_upper(pt: ev.PointData, lam: complex) -> Optional[int]:
     """Index of the complex eigenvalue (Im > 0) of pt nearest lam, None if it has none."""
     upper = [j for j, mu in enumerate(pt.eigs) if mu.imag > 0 and is_complex(mu)]
     return min(upper, key=lambda j: abs(pt.eigs[j] - lam)) if upper else None
-
-
-class StepFailure(RuntimeError):
-    """The corrector did not converge."""
 
 
 @dataclass
@@ -113,7 +109,7 @@ class _Continuation:
         self.e_lam = np.eye(system.n + 1)[-1]
         self.newton_iterations = 0
         self.jacobian_updates = 0
-        self.steps = StepControl(options)
+        self.steps = StepControl(options.steps)
         self.warnings: list[str] = []
         self.n_regular = 0
         self.on_axis: list[_OnAxis] = []
@@ -129,11 +125,11 @@ class _Continuation:
         except (EvaluationError, StepFailure, np.linalg.LinAlgError) as exc:
             return self._finish(clock, False, f"no start point: {exc}", end="failed")
         self._append(cur, "EP")
-        steps = self.steps
+        steps, budget = self.steps, self.opts.steps.max_points
         while True:
-            if self.n_regular >= self.opts.max_points:
+            if self.n_regular >= budget:
                 self._relabel_last("UZ")
-                return self._finish(clock, True, f"point budget of {self.opts.max_points} reached "
+                return self._finish(clock, True, f"point budget of {budget} reached "
                                     f"at {self.branch.parameter} = {cur.u[-1]:.10g}, before a bound",
                                     end="budget")
             try:
@@ -168,8 +164,9 @@ class _Continuation:
 
     def _newton(self, guess: Array, row: Array, c: float, lu: Optional[tuple] = None
                 ) -> tuple[Array, int, int]:
-        res = solve_bordered(self.ext, guess, row, c, self.opts.newton_tol,
-                             self.opts.residual_tol, self.opts.max_newton_iter, lu)
+        opts = self.opts.steps
+        res = solve_bordered(self.ext, guess, row, c, opts.newton_tol, opts.residual_tol,
+                             opts.max_newton_iter, lu)
         self.jacobian_updates += res.jacobian_updates
         self.newton_iterations += res.iterations
         if not res.converged:

@@ -141,10 +141,11 @@ def _second(ext: ExtendedSystem, u: Array, d: Array, h: float) -> Array:
 
 def _first_point(ext: ExtendedSystem, u_bp: Array, t: Array, t_old: Array,
                  options: ContinuationOptions) -> Array:
-    """The new branch's point at arclength options.ds from u_bp along t (t_old: the known
-    branch's tangent, onto which the corrector must not have fallen back)."""
-    res = solve_bordered(ext, u_bp + options.ds * t, t, float(t @ u_bp) + options.ds,
-                         options.newton_tol, options.residual_tol, options.max_newton_iter)
+    """The new branch's point at arclength options.steps.ds from u_bp along t (t_old: the
+    known branch's tangent, onto which the corrector must not have fallen back)."""
+    steps = options.steps
+    res = solve_bordered(ext, u_bp + steps.ds * t, t, float(t @ u_bp) + steps.ds,
+                         steps.newton_tol, steps.residual_tol, steps.max_newton_iter)
     if not res.converged:
         raise ValueError(f"first step on the new branch: {res.message}")
     d = res.u - u_bp

@@ -20,8 +20,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from . import events as ev
-from .arclength import StepFailure
-from .newton import bordered_matrix, factor, solve_bordered
+from .newton import StepFailure, bordered_matrix, factor, solve_bordered
 from .options import CurveOptions
 from .step_control import StepControl
 from .system import FD_STEP, EvaluationError, ExtendedSystem, System, parameter_index
@@ -133,7 +132,7 @@ class CurveContinuation:
                       if i not in (self.i1, self.i2)}
         self.progress = progress
         self.newton_iterations = 0
-        self.steps = StepControl(options)
+        self.steps = StepControl(options.steps)
         self.warnings: list[str] = []
         self.dsys: Any = None
         self.curve: Any = None
@@ -173,11 +172,11 @@ class CurveContinuation:
         except FAILURES as exc:
             return self._finish(clock, False, f"no start point: {exc}")
         self._append(cur, "EP")
-        steps, n_regular = self.steps, 1
+        steps, n_regular, budget = self.steps, 1, self.opts.steps.max_points
         while True:
-            if n_regular >= self.opts.max_points:
+            if n_regular >= budget:
                 self.curve.points[-1].label = "UZ"
-                return self._finish(clock, True, f"point budget of {self.opts.max_points} reached")
+                return self._finish(clock, True, f"point budget of {budget} reached")
             try:
                 ds = steps.ds
                 u, iterations, refreshed = self._newton(cur.u + ds * cur.t, cur.t,
@@ -223,8 +222,9 @@ class CurveContinuation:
     # --- pieces -------------------------------------------------------------------------
     def _newton(self, guess: Array, row: Array, c: float, lu: Optional[tuple] = None
                 ) -> tuple[Array, int, int]:
-        res = solve_bordered(self.dsys, guess, row, c, self.opts.newton_tol,
-                             self.opts.residual_tol, self.opts.max_newton_iter, lu)
+        opts = self.opts.steps
+        res = solve_bordered(self.dsys, guess, row, c, opts.newton_tol, opts.residual_tol,
+                             opts.max_newton_iter, lu)
         self.newton_iterations += res.iterations
         if not res.converged:
             raise StepFailure(res.message)

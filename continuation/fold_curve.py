@@ -29,8 +29,7 @@ import scipy.linalg as sla
 from . import events as ev
 from .branch import Branch, SpecialPoint
 from .curve import FoldCurve, FoldCurvePoint
-from .curve_continuation import (CurveContinuation, CurveState, CurveSystem, Test,
-                                 crossing_test)
+from .curve_continuation import CurveContinuation, CurveState, CurveSystem, Test, crossing_test
 from .newton import bordered_matrix, factor
 from .normal_form import _Derivatives
 from .options import FoldCurveOptions

@@ -29,8 +29,7 @@ import scipy.linalg as sla
 from . import events as ev
 from .branch import Branch, SpecialPoint
 from .curve import HopfCurve, HopfCurvePoint
-from .curve_continuation import (CurveContinuation, CurveState, CurveSystem, Test,
-                                 crossing_test)
+from .curve_continuation import CurveContinuation, CurveState, CurveSystem, Test, crossing_test
 from .newton import bordered_matrix, factor
 from .normal_form import first_lyapunov, hopf_eigenvectors
 from .options import HopfCurveOptions

@@ -29,6 +29,11 @@ DIVERGENCE = 1e4
 STAGNATION = 0.5
 
 
+class StepFailure(RuntimeError):
+    """The corrector did not converge (or could not run): the step fails and is retried
+    shorter, or the point it was to find is not found."""
+
+
 @dataclass
 class NewtonResult:
     u: Array

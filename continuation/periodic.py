@@ -1,6 +1,6 @@
 """Continuation of periodic orbits (limit cycles) in one parameter: `continue_cycles`
-(the family born at a Hopf point) and `continue_cycles_from_orbit` (from a computed orbit,
-e.g. one period of a time simulation).
+(the family born at a Hopf point), `continue_cycles_from_orbit` (from a computed orbit,
+e.g. one period of a time simulation) and `resume_cycles` (from a checkpoint).
 
 Orbits are discretised by orthogonal collocation (collocation.py) and continued by
 pseudo-arclength in u = (x(.), T, p) with the inner product
@@ -10,18 +10,8 @@ conditions (the phase against the previous orbit) and the arclength condition, w
 sparse LU (scipy.sparse.linalg.splu) of the block-assembled Jacobian. Every few points
 the mesh is redistributed to equidistribute the collocation error estimate, which keeps
 a fixed number of intervals accurate on orbits with fast layers (relaxation oscillations).
-
-Floquet multipliers are the eigenvalues of the monodromy matrix condensed from the
-collocation blocks of the converged orbit (no extra integration). One of them is 1 in
-exact arithmetic; its distance from 1 is kept as a diagnostic of the discretisation
-(it grows on stiff orbits, where the product of the interval blocks loses digits).
-A stiff mode that the mesh does not resolve (a constraint mode at -1e6 1/s, say) gives
-a spurious multiplier near +-1 that the collocation's stability function predicts
-(collocation.py): prod_j R(lam T h_j) for the eigenvalues lam of the orbit's mean f_x.
-Each such prediction claims the computed multiplier nearest it, which is marked
-unresolved; the orbit is stable when all the resolved ones but the trivial one lie
-inside the unit circle and every unresolved mode decays (Re lam < 0), and only the
-resolved ones enter the PD and NS tests.
+Every converged orbit gets its Floquet multipliers, their resolution by the mesh and its
+stability (floquet.py).
 
 With `scales` (an FMU's nominal values) every norm, inner product and tolerance measures
 state i in units of scales[i]; otherwise a state of large units (a force in newtons) takes
@@ -47,8 +37,12 @@ Brent's method on the arclength of the segment (with the resolved multipliers):
 
 Example (the Brusselator's cycles, from the Hopf point of its equilibrium branch)::
 
+    from dataclasses import replace
+    from continuation import CYCLE_STEPS, CycleOptions, continue_cycles, plot_cycle_amplitude
+
     hopf = branch.special_of("HB")[0]            # from continue_equilibrium, parameter B
-    options = CycleOptions(parameter="B", p_max=6.0, ds=0.01, ds_max=0.1)
+    options = CycleOptions(parameter="B", p_max=6.0,
+                           steps=replace(CYCLE_STEPS, ds=0.01, ds_max=0.1))
     cycles = continue_cycles(system, hopf.x, np.array([2.0, hopf.p]), hopf.omega, options)
     cycles.p, cycles.period, cycles.amplitude    # per point; cycles.special: HB, LPC, PD, NS
     document = cycles.to_dict()                  # the cycles.json document
@@ -57,32 +51,26 @@ Example (the Brusselator's cycles, from the Hopf point of its equilibrium branch
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Callable, Optional
+from dataclasses import dataclass
+from typing import Any, Callable, Optional
 
 import numpy as np
 import scipy.sparse.linalg as spla
-from scipy.optimize import brentq, linear_sum_assignment
+from scipy.optimize import brentq
 
 from .collocation import Collocation, Evaluation
-from .documents import check_schema, jsonable
-from .newton import STAGNATION
-from .options import check_steps
-from .plot import draw_styled
+from .cycle import CycleBranch, CyclePoint, CycleSpecialPoint
+from .floquet import (critical_multiplier, is_stable_cycle, ns_count, ns_pair, pd_test, resolution,
+                      split_trivial, unresolved_modes)
+from .newton import STAGNATION, StepFailure
+from .options import CycleOptions
 from .step_control import StepControl
 from .system import EvaluationError, ExtendedSystem, System, parameter_index
 
-if TYPE_CHECKING:
-    from matplotlib.axes import Axes
-
 Array = np.ndarray
 Progress = Callable[[int, float], None]
-OnPoint = Callable[["CycleBranch"], None]
-SCHEMA = "fmubif.cycles/1"
+OnPoint = Callable[[CycleBranch], None]
 
-# A multiplier is non-real when |Im| exceeds this, relative to max(1, |mu|): the real
-# multipliers of a real monodromy matrix come out of LAPACK with Im exactly 0.
-IMAG_TOL = 1e-8
 # A Newton iteration whose residual grows this much over the first is diverging.
 DIVERGENCE = 1e6
 # A trivial multiplier further than this from 1 means the mesh is too coarse for the orbit.
@@ -93,314 +81,6 @@ CONTRACTION = 0.25
 # A new orbit whose oscillation is below this fraction of the previous one's has reached
 # the equilibrium (a corrector may also land on the constant orbit there).
 ZERO_AMPLITUDE = 1e-3
-
-
-@dataclass(frozen=True)
-class CycleOptions:
-    """How to continue a family of periodic orbits in one parameter.
-
-    parameter      name or index of the parameter that varies; the others stay fixed.
-    p_min, p_max   the family stops at these bounds, with a point exactly on them (UZ).
-    ds, ds_min, ds_max   initial, smallest and largest pseudo-arclength step, in the norm
-                   sqrt(int_0^1 |x / scales|^2 ds + T^2 + p^2) (time s scaled to [0, 1]).
-    scales         per-state scales (e.g. an FMU's nominal values): norms, the phase
-                   condition and the corrector's tests measure state i in units of
-                   scales[i]; None: 1 for every state.
-    max_points     budget of regular points (the start included); the last one is UZ.
-    ntst, ncol     mesh intervals and collocation points per interval.
-    adapt_every    redistribute the mesh (equidistributing the collocation error estimate)
-                   every this many points, and twice on a start orbit; 0: fixed uniform mesh.
-    amplitude0     from a Hopf point: the first orbit has x* + amplitude0 Re(q e^(2 pi i s))
-                   as its first harmonic (|q / scales|_2 = 1), in units of the scales.
-    direction      from an orbit: +1 to start towards increasing parameter, -1 decreasing.
-    newton_tol     corrector convergence: Newton step below newton_tol * (1 + |u|_inf) ...
-    residual_tol   ... and residual (collocation, periodicity, phase) below residual_tol
-                   (both with states in units of the scales).
-    max_newton_iter, newton_target_iter   corrector iteration budget; the step grows
-                   when the corrector needs at most the target, and shrinks otherwise.
-    chord          keep the corrector's Jacobian while the residual contracts fast (chord
-                   iterations cost f only, a Jacobian f_x at every collocation point: worth
-                   it for large systems with finite-difference Jacobians, e.g. an FMU;
-                   chords need about twice the iterations, so raise newton_target_iter).
-                   Without it, only the first iteration of a step reuses the Jacobian of
-                   the previous point, which the tangent needs anyway.
-    resolution_tol   a mode is resolved by the mesh when the multiplier the mesh makes of
-                   it is within this of exp(lam T) (as for the trivial multiplier, 1e-3 is
-                   where a multiplier stops being worth reading).
-    ds_growth, ds_shrink   bounds of the step factor; a failed step retries ds * ds_shrink.
-    max_angle      largest accepted angle (radians) between consecutive tangents.
-    detect_lpc, detect_pd, detect_ns   which special points to detect and locate.
-    end_at_hopf    end the family where its amplitude returns to zero, at the Hopf point
-                   there (label HB), instead of continuing through the equilibrium.
-    locate_tol     Brent tolerance on the arclength, relative to the step; near an LPC the
-                   parameter is quadratic in the arclength, so the parameter error is
-                   ~ curvature * (locate_tol * ds)^2, far below the Newton tolerance.
-    store_profiles keep the node values of every orbit in the result (for plotting).
-    """
-
-    parameter: str | int = 0
-    p_min: float = -float("inf")
-    p_max: float = float("inf")
-    ds: float = 0.05
-    ds_min: float = 1e-6
-    ds_max: float = 0.5
-    max_points: int = 200
-    ntst: int = 40
-    ncol: int = 4
-    adapt_every: int = 3
-    amplitude0: float = 1e-2
-    scales: Optional[tuple[float, ...]] = None
-    direction: int = 1
-    newton_tol: float = 1e-10
-    residual_tol: float = 1e-8
-    max_newton_iter: int = 10
-    newton_target_iter: int = 4
-    chord: bool = False
-    resolution_tol: float = 1e-3
-    ds_growth: float = 1.5
-    ds_shrink: float = 0.5
-    max_angle: float = 0.3
-    detect_lpc: bool = True
-    detect_pd: bool = True
-    detect_ns: bool = True
-    end_at_hopf: bool = True
-    locate_tol: float = 1e-8
-    store_profiles: bool = True
-
-    def __post_init__(self) -> None:
-        if not self.p_min < self.p_max:
-            raise ValueError(f"need p_min < p_max, got {self.p_min}, {self.p_max}")
-        check_steps(self)
-        if self.amplitude0 <= 0:
-            raise ValueError(f"amplitude0 must be positive, got {self.amplitude0}")
-        if self.adapt_every < 0:
-            raise ValueError(f"adapt_every must be >= 0, got {self.adapt_every}")
-        if not self.resolution_tol > 0:
-            raise ValueError(f"resolution_tol must be positive, got {self.resolution_tol}")
-        if self.scales is not None and not all(np.isfinite(v) and v > 0 for v in self.scales):
-            raise ValueError(f"scales must be positive and finite, got {self.scales}")
-
-
-# --- the result ------------------------------------------------------------------------
-@dataclass
-class CyclePoint:
-    """One periodic orbit of the family.
-
-    amplitude[i] is (max - min) / 2 of state i over the orbit (of the collocation
-    polynomial itself, not of samples): the radius for a circle, the half peak-to-peak
-    swing for the shimmy angle; maximum and minimum are those extremes. At an HB point the
-    orbit is the equilibrium itself: amplitude 0, period 2 pi / omega, multipliers
-    exp(T lambda_i). resolved[k] says whether multiplier k is resolved by the mesh (False:
-    the spurious multiplier of a stiff mode); `stable` is judged on the resolved ones (and
-    on the decay of the unresolved modes).
-    `profile` holds the orbit at the scaled times `times` (in [0, 1]; multiply by
-    `period` for time), when profiles are stored.
-    """
-
-    p: float
-    period: float
-    amplitude: Array
-    multipliers: Array
-    stable: bool
-    label: Optional[str] = None
-    times: Optional[Array] = None
-    profile: Optional[Array] = None
-    trivial_multiplier_error: Optional[float] = None
-    maximum: Optional[Array] = None
-    minimum: Optional[Array] = None
-    resolved: Optional[Array] = None
-
-
-@dataclass
-class CycleSpecialPoint:
-    """A located LPC, PD or NS, or an HB where the family starts or ends; `index` is its
-    place in points; `multiplier` is the critical one (1, -1, or e^(i theta))."""
-
-    label: str
-    p: float
-    period: float
-    amplitude: Array
-    multiplier: Optional[complex] = None
-    index: Optional[int] = None
-
-
-@dataclass
-class CycleBranch:
-    """A family of periodic orbits in `parameter`, the other parameters fixed at `fixed`.
-
-    Point labels: HB (the Hopf point the family starts from, or ends at where its amplitude
-    returns to zero), EP (a start orbit), LPC, PD, NS (located special points, also listed
-    in `special`), UZ (the last point, on a bound or at the point budget), MX (the last
-    point when the corrector failed).
-
-    `success` is False when the family ended other than at a bound, a Hopf point or the
-    point budget (corrector failure: last label MX, or no start); `message` says why.
-    `diagnostics` holds counts, seconds, the discretisation, the worst trivial-multiplier
-    error and `end` (hopf, bound, budget, failure, start). `checkpoint` is the state after
-    the last regular point while the family can go on (interrupted, or out of points;
-    `resume_cycles` continues from it), None once it has ended.
-    """
-
-    parameter: str
-    fixed: dict[str, float]
-    state_names: list[str]
-    points: list[CyclePoint] = field(default_factory=list)
-    special: list[CycleSpecialPoint] = field(default_factory=list)
-    success: bool = True
-    message: str = ""
-    diagnostics: dict[str, Any] = field(default_factory=dict)
-    checkpoint: Optional[dict[str, Any]] = None
-
-    @property
-    def p(self) -> Array:
-        return np.array([pt.p for pt in self.points])
-
-    @property
-    def period(self) -> Array:
-        return np.array([pt.period for pt in self.points])
-
-    @property
-    def amplitude(self) -> Array:
-        return np.array([pt.amplitude for pt in self.points]).reshape(len(self.points), -1)
-
-    @property
-    def stable(self) -> Array:
-        return np.array([pt.stable for pt in self.points], dtype=bool)
-
-    def special_of(self, label: str) -> list[CycleSpecialPoint]:
-        return [sp for sp in self.special if sp.label == label]
-
-    def _by_state(self, values: Array) -> dict[str, float]:
-        return {name: float(v) for name, v in zip(self.state_names, values)}
-
-    def _of_states(self, values: dict[str, float]) -> Array:
-        return np.array([values[name] for name in self.state_names], dtype=float)
-
-    def to_dict(self, profiles: bool = False) -> dict:
-        """The cycles.json document: per point amplitude, max and min by state, the
-        multipliers and which are resolved; orbit profiles only when asked (they are
-        large); the checkpoint while the family can go on."""
-        points = []
-        for pt in self.points:
-            d = {"p": float(pt.p), "period": float(pt.period),
-                 "amplitude": self._by_state(pt.amplitude),
-                 "max": self._by_state(pt.maximum), "min": self._by_state(pt.minimum),
-                 "multipliers": [[float(m.real), float(m.imag)] for m in pt.multipliers],
-                 "resolved": [bool(r) for r in pt.resolved],
-                 "stable": bool(pt.stable), "label": pt.label}
-            if profiles and pt.profile is not None:
-                d["profile"] = {"s": [float(s) for s in pt.times],
-                                "x": np.asarray(pt.profile, float).tolist()}
-            points.append(d)
-        doc = {
-            "schema": SCHEMA,
-            "parameter": self.parameter,
-            "fixed": {k: float(v) for k, v in self.fixed.items()},
-            "state_names": list(self.state_names),
-            "points": points,
-            "special": [{
-                "label": sp.label, "p": float(sp.p), "period": float(sp.period),
-                "amplitude": self._by_state(sp.amplitude),
-                "multiplier": (None if sp.multiplier is None
-                               else [float(sp.multiplier.real), float(sp.multiplier.imag)]),
-            } for sp in self.special],
-            "diagnostics": {"success": self.success, "message": self.message,
-                            **jsonable(self.diagnostics)},
-        }
-        if self.checkpoint is not None:
-            doc["checkpoint"] = self.checkpoint
-        return doc
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "CycleBranch":
-        """Read a cycles.json document back; the schema string is checked."""
-        check_schema(d, SCHEMA)
-        branch = cls(parameter=d["parameter"], fixed=dict(d.get("fixed", {})),
-                     state_names=list(d["state_names"]), checkpoint=d.get("checkpoint"))
-        for q in d["points"]:
-            prof = q.get("profile")
-            branch.points.append(CyclePoint(
-                p=float(q["p"]), period=float(q["period"]),
-                amplitude=branch._of_states(q["amplitude"]),
-                multipliers=np.array([complex(re, im) for re, im in q["multipliers"]],
-                                     dtype=complex),
-                stable=bool(q["stable"]), label=q.get("label"),
-                times=None if prof is None else np.asarray(prof["s"], float),
-                profile=None if prof is None else np.asarray(prof["x"], float),
-                maximum=branch._of_states(q["max"]), minimum=branch._of_states(q["min"]),
-                resolved=np.array(q["resolved"], dtype=bool)))
-        for s in d.get("special", []):
-            m = s.get("multiplier")
-            sp = CycleSpecialPoint(label=s["label"], p=float(s["p"]), period=float(s["period"]),
-                                   amplitude=branch._of_states(s["amplitude"]),
-                                   multiplier=None if m is None else complex(m[0], m[1]))
-            # the index is not stored; it is where the point with that label and p sits
-            matches = [i for i, pt in enumerate(branch.points)
-                       if pt.label == sp.label and pt.p == sp.p]
-            sp.index = matches[0] if matches else None
-            branch.special.append(sp)
-        diag = dict(d.get("diagnostics") or {})
-        branch.success = bool(diag.pop("success", True))
-        branch.message = str(diag.pop("message", ""))
-        branch.diagnostics = diag
-        return branch
-
-
-# --- Floquet multipliers ---------------------------------------------------------------
-def split_trivial(multipliers: Array) -> tuple[complex, Array]:
-    """The multiplier nearest 1 (the trivial one, along the orbit) and the others."""
-    k = int(np.argmin(np.abs(multipliers - 1.0)))
-    return complex(multipliers[k]), np.delete(multipliers, k)
-
-
-def is_stable_cycle(multipliers: Array) -> bool:
-    """All multipliers but the trivial one strictly inside the unit circle."""
-    return bool(np.all(np.abs(split_trivial(multipliers)[1]) < 1.0))
-
-
-def _nonreal(mu: Array) -> Array:
-    return np.abs(mu.imag) > IMAG_TOL * np.maximum(1.0, np.abs(mu))
-
-
-def pd_test(multipliers: Array) -> float:
-    """Zero when a multiplier is -1, of one sign on either side; each factor has modulus
-    <= 1, so the product neither overflows nor is swamped by large multipliers."""
-    return float(np.prod((1.0 + multipliers) / (1.0 + np.abs(multipliers))).real)
-
-
-def ns_count(multipliers: Array) -> int:
-    """Non-real multipliers outside the unit circle."""
-    return int(np.count_nonzero(_nonreal(multipliers) & (np.abs(multipliers) > 1.0)))
-
-
-def unresolved_modes(coll: Collocation, mean_jacobian: Array, period: float,
-                     tol: float) -> tuple[Array, Array]:
-    """The eigenvalues lam of the orbit's mean f_x whose multiplier the mesh gets wrong by
-    more than tol, and what it makes of them: prod_j R(lam T h_j) instead of exp(lam T)
-    (for a stiff mode ~ (+-1)^ntst instead of ~ 0)."""
-    lam = np.linalg.eigvals(mean_jacobian)
-    discrete = coll.discrete_multipliers(lam, period)
-    with np.errstate(over="ignore", under="ignore"):
-        wrong = ~(np.abs(discrete - np.exp(lam * period)) <= tol)
-    return lam[wrong], discrete[wrong]
-
-
-def resolution(multipliers: Array, spurious: Array) -> Array:
-    """resolved[k]: False for the computed multipliers that the spurious predictions
-    account for, each prediction taking one (the assignment of least total distance);
-    the trivial multiplier (nearest 1) is never taken."""
-    resolved = np.ones(len(multipliers), dtype=bool)
-    if spurious.size == 0 or len(multipliers) < 2:
-        return resolved
-    others = np.delete(np.arange(len(multipliers)), np.argmin(np.abs(multipliers - 1.0)))
-    _, taken = linear_sum_assignment(np.abs(spurious[:, None] - multipliers[None, others]))
-    resolved[others[taken]] = False
-    return resolved
-
-
-# --- the algorithm ---------------------------------------------------------------------
-class StepFailure(RuntimeError):
-    """The corrector did not converge."""
 
 
 @dataclass
@@ -497,7 +177,7 @@ class _CycleContinuation:
             state_names=list(system.state_names))
         self.newton_iterations = 0
         self.jacobian_updates = 0
-        self.steps = StepControl(options)
+        self.steps = StepControl(options.steps)
         self.n_regular = 0
         self.worst_trivial = 0.0
         self.warnings: list[str] = []
@@ -511,11 +191,11 @@ class _CycleContinuation:
         except (EvaluationError, StepFailure, np.linalg.LinAlgError, RuntimeError) as exc:
             return self._finish(clock, False, f"no start orbit: {exc}", "start")
         self._checkpoint(cur, clock)
-        steps = self.steps
+        steps, budget = self.steps, self.opts.steps.max_points
         while True:
-            if self.n_regular >= self.opts.max_points:
+            if self.n_regular >= budget:
                 self.branch.points[-1].label = "UZ"
-                return self._finish(clock, True, f"point budget of {self.opts.max_points} reached",
+                return self._finish(clock, True, f"point budget of {budget} reached",
                                     "budget")
             try:
                 new, iterations = self._step(cur, steps.ds)
@@ -695,10 +375,11 @@ class _CycleContinuation:
 
     def _equilibrium(self, x: Array, lam: float) -> Array:
         """Newton on f(x, lam) = 0 from x, steps measured in units of the scales."""
-        for _ in range(self.opts.max_newton_iter):
+        opts = self.opts.steps
+        for _ in range(opts.max_newton_iter):
             dx = np.linalg.solve(self.ext.jac_x(x, lam), -self.ext.f(x, lam))
             x = x + dx
-            if np.all(np.abs(dx) <= self.opts.newton_tol * (self.scales + np.abs(x))):
+            if np.all(np.abs(dx) <= opts.newton_tol * (self.scales + np.abs(x))):
                 return x
         raise StepFailure(f"no equilibrium near the orbit at {self.branch.parameter} = {lam:.10g}")
 
@@ -747,7 +428,7 @@ class _CycleContinuation:
         tangent passes for an FMU with directional derivatives), a chord iteration only f. The
         Jacobian at the solution, which the tangent and the monodromy need, is returned.
         Steps and residuals are measured with the states in units of the scales."""
-        coll, opts = self.coll, self.opts
+        coll, opts = self.coll, self.opts.steps
         phase = coll.phase_row(ref)
         phase_rhs = float(phase[: coll.iT] @ ref.ravel())
         u = np.array(guess, dtype=float)
@@ -845,7 +526,7 @@ class _CycleContinuation:
         if self.opts.detect_pd and pd_test(mu_a) * pd_test(mu_b) < 0:
             events.append(("PD", lambda pt, s: pd_test(_resolved(pt))))
         if self.opts.detect_ns and ns_count(mu_a) != ns_count(mu_b):
-            pair = _ns_pair(mu_a, mu_b)
+            pair = ns_pair(mu_a, mu_b)
             if pair is not None:
                 events.append(("NS", _ns_test(*pair, s_end)))
             else:  # e.g. a pair that left the real axis outside the circle: no crossing
@@ -866,7 +547,7 @@ class _CycleContinuation:
             record = self.branch.points[-1]
             self.branch.special.append(CycleSpecialPoint(
                 label, record.p, record.period, record.amplitude,
-                _critical_multiplier(label, _resolved(point)), len(self.branch.points) - 1))
+                critical_multiplier(label, _resolved(point)), len(self.branch.points) - 1))
 
     def _locate(self, label: str, psi: Callable, a: _Point, s_end: float,
                 cache: dict[float, _Point]) -> tuple[float, _Point, str]:
@@ -946,57 +627,8 @@ def _resolved(pt: _Point) -> Array:
     return pt.multipliers[pt.resolved]
 
 
-def _ns_pair(mu_a: Array, mu_b: Array) -> Optional[tuple[complex, complex]]:
-    """A non-real multiplier (Im > 0) of b whose nearest multiplier of a is non-real and on
-    the other side of the unit circle."""
-    for m_b in mu_b[_nonreal(mu_b) & (mu_b.imag > 0)]:
-        m_a = mu_a[np.argmin(np.abs(mu_a - m_b))]
-        if _nonreal(np.array([m_a]))[0] and (abs(m_a) - 1.0) * (abs(m_b) - 1.0) < 0:
-            return complex(m_a), complex(m_b)
-    return None
-
-
 def _ns_test(mu_a: complex, mu_b: complex, s_end: float) -> Callable[[_Point, float], float]:
     def psi(pt: _Point, s: float) -> float:
         target = mu_a + (mu_b - mu_a) * s / s_end
         return float(abs(pt.multipliers[np.argmin(np.abs(pt.multipliers - target))]) - 1.0)
     return psi
-
-
-def _critical_multiplier(label: str, multipliers: Array) -> complex:
-    """The multiplier on the unit circle at a located special point."""
-    if label == "LPC":  # the second multiplier at 1, besides the trivial one
-        others = split_trivial(multipliers)[1]
-        return complex(others[np.argmin(np.abs(others - 1.0))])
-    if label == "PD":
-        return complex(multipliers[np.argmin(np.abs(multipliers + 1.0))])
-    # NS: the non-real multiplier (Im > 0) nearest the unit circle
-    cand = multipliers[_nonreal(multipliers) & (multipliers.imag > 0)]
-    return complex(cand[np.argmin(np.abs(np.abs(cand) - 1.0))]) if cand.size else complex(np.nan)
-
-
-# --- plot ------------------------------------------------------------------------------
-_MARKERS = {"HB": ("s", "tab:red"), "LPC": ("^", "tab:green"), "PD": ("D", "tab:purple"),
-            "NS": ("*", "tab:brown"), "EP": ("o", "k"), "UZ": ("o", "0.4"),
-            "MX": ("x", "tab:orange")}
-
-
-def plot_cycle_amplitude(cycle_branch: CycleBranch, state: str | int,
-                         ax: Optional["Axes"] = None, color: str = "tab:blue") -> "Axes":
-    """Amplitude of `state` (name or index) against the parameter on `ax` (a new figure's
-    axes if None): stable orbits solid, unstable dashed, special points labelled."""
-    if ax is None:
-        from matplotlib.figure import Figure  # no pyplot: safe without a display
-        ax = Figure().add_subplot()
-    names = cycle_branch.state_names
-    if isinstance(state, str):
-        if state not in names:
-            raise ValueError(f"unknown state {state!r}; states are {names}")
-        i = names.index(state)
-    else:
-        i = int(state)
-    draw_styled(ax, cycle_branch.p, cycle_branch.amplitude[:, i], cycle_branch.stable,
-                [pt.label for pt in cycle_branch.points], color, _MARKERS)
-    ax.set_xlabel(cycle_branch.parameter)
-    ax.set_ylabel(f"amplitude of {names[i]}")
-    return ax

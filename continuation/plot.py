@@ -1,5 +1,5 @@
-"""Bifurcation diagram of a Branch (stable solid, unstable dashed, labelled points) and
-curves of Hopf and fold points in two parameters."""
+"""Bifurcation diagram of a Branch (stable solid, unstable dashed, labelled points), curves
+of Hopf and fold points in two parameters, and the amplitude of a family of periodic orbits."""
 from __future__ import annotations
 
 from typing import TYPE_CHECKING, Optional
@@ -12,11 +12,15 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
     from .curve import Curve, FoldCurve, HopfCurve
+    from .cycle import CycleBranch
 
 _MARKERS = {"HB": ("s", "tab:red"), "LP": ("^", "tab:green"), "BP": ("D", "tab:purple"),
             "EP": ("o", "k"), "UZ": ("o", "0.4"), "MX": ("x", "tab:orange"),
             "GH": ("*", "tab:brown"), "ZH": ("P", "tab:cyan"), "HH": ("X", "tab:pink"),
             "BT": ("v", "tab:olive"), "CP": ("<", "tab:gray")}
+_CYCLE_MARKERS = {"HB": ("s", "tab:red"), "LPC": ("^", "tab:green"), "PD": ("D", "tab:purple"),
+                  "NS": ("*", "tab:brown"), "EP": ("o", "k"), "UZ": ("o", "0.4"),
+                  "MX": ("x", "tab:orange")}
 
 
 def branch_values(branch: Branch, y: str | int = "norm") -> tuple[np.ndarray, str]:
@@ -128,3 +132,24 @@ def _mark_curve_points(ax: "Axes", curve: "Curve", x: str, y: str) -> None:
                         xytext=(4, 4), fontsize=8, color=c)
     ax.set_xlabel(x)
     ax.set_ylabel(y)
+
+
+def plot_cycle_amplitude(cycle_branch: "CycleBranch", state: str | int,
+                         ax: Optional["Axes"] = None, color: str = "tab:blue") -> "Axes":
+    """Amplitude of `state` (name or index) against the parameter on `ax` (a new figure's
+    axes if None): stable orbits solid, unstable dashed, special points labelled."""
+    if ax is None:
+        from matplotlib.figure import Figure  # no pyplot: safe without a display
+        ax = Figure().add_subplot()
+    names = cycle_branch.state_names
+    if isinstance(state, str):
+        if state not in names:
+            raise ValueError(f"unknown state {state!r}; states are {names}")
+        i = names.index(state)
+    else:
+        i = int(state)
+    draw_styled(ax, cycle_branch.p, cycle_branch.amplitude[:, i], cycle_branch.stable,
+                [pt.label for pt in cycle_branch.points], color, _CYCLE_MARKERS)
+    ax.set_xlabel(cycle_branch.parameter)
+    ax.set_ylabel(f"amplitude of {names[i]}")
+    return ax

@@ -1,16 +1,15 @@
 """The step size of a continuation run, shared by equilibria, curves of special points and
 periodic orbits: a failed corrector or a tangent that turned too far shrinks the step and the
-step is retried; an accepted step grows or shrinks it from the Newton effort and the angle.
-`opts` is any options object with the step fields of `options.check_steps`."""
+step is retried; an accepted step grows or shrinks it from the Newton effort and the angle."""
 from __future__ import annotations
 
-from typing import Any
+from .options import Steps
 
 
 class StepControl:
     """ds of one run, and the count of rejected steps (for the run's diagnostics)."""
 
-    def __init__(self, opts: Any) -> None:
+    def __init__(self, opts: Steps) -> None:
         self.opts = opts
         self.ds: float = opts.ds
         self.rejected = 0

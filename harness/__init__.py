@@ -1,4 +1,10 @@
-"""harness: any FMI 2.0 Model Exchange FMU as a dynamical system f(x, p) for `continuation`.
+"""harness: any FMI 2.0 Model Exchange FMU as a dynamical system f(x, p) for `continuation`,
+and the analyses of the study on it. Three rooms:
+
+    harness.fmi   opens, checks, isolates and calls an FMU (imports only harness.errors)
+    harness       the analyses: settle, continue, sweep, verify, cycles, study, compare, and
+                  their result files and figures
+    harness.cli   the `fmubif` command line (only `python -m harness` imports it)
 
     from harness import FmuModel, FmuSystem, settle
     with FmuModel("MyGear.fmu", start_values={"Fz": 20000.0}) as model:
@@ -12,9 +18,10 @@ from typing import Any
 
 # Each public name and the module that defines it, imported on first use: a command that
 # needs none of them (fmubif --help, info) does not pay for scipy's integrators.
-_WHERE = {"FmuModel": "fmu", "IsolatedFmuSystem": "isolation", "IsolationOptions": "isolation",
-          "open_system": "isolation", "SettleOptions": "settle", "SettleResult": "settle",
-          "settle": "settle", "FmuSystem": "system", "JacobianOptions": "system",
+_WHERE = {"FmuModel": "fmi.fmu", "IsolatedFmuSystem": "fmi.isolation",
+          "IsolationOptions": "fmi.isolation", "open_system": "fmi.isolation",
+          "FmuSystem": "fmi.system", "JacobianOptions": "fmi.system",
+          "SettleOptions": "settle", "SettleResult": "settle", "settle": "settle",
           "ClassifyOptions": "timedomain", "classify": "timedomain", "simulate": "timedomain"}
 
 __all__ = sorted(_WHERE)

@@ -2,33 +2,29 @@
 parameter (quasi-2-parameter; branches in parallel and resumable, see `harness.parallel`
 and `harness.resume`), and the files each step writes.
 
-These functions tie `harness` (the FMU as a system) to `continuation` (the numerics); the
+These functions tie `harness.fmi` (the FMU as a system) to `continuation` (the numerics); the
 command line in `harness.cli` only parses arguments and calls them.
 """
 from __future__ import annotations
 
-import os
-import tempfile
 import time
-from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, replace
 from functools import partial
 from pathlib import Path
-from typing import Any, Iterable, Iterator, Mapping, Optional, Sequence
+from typing import Any, Iterable, Mapping, Optional, Sequence
 
 import numpy as np
 
-from continuation import Branch, ContinuationOptions
+from continuation import Branch, ContinuationOptions, Steps
 
 from . import plots
-from .archive import check_fmu
-from .errors import (FmiCallError, FmuError, FmuWorkerError, NonFiniteError, ResultExistsError,
-                     SettleError)
-from .fmu import FmuModel
-from .isolation import IsolatedModel, IsolationOptions, open_system
+from .errors import FmiCallError, FmuError, FmuWorkerError, NonFiniteError, SettleError
+from .fmi.archive import check_fmu
+from .fmi.fmu import FmuModel
+from .fmi.isolation import IsolatedModel, IsolationOptions, open_system
 from .parallel import Parallel, run_tasks
 from .progress import progress_bar
-from .results import make_ordinary, write_json_atomic
+from .results import save_figure, write_json_atomic
 from .resume import load_finished
 from .settle import SettleOptions, settle
 
@@ -88,12 +84,12 @@ def continuation_options(request: BranchRequest, residual_floor: float = 0.0) ->
     constraints iteratively cannot return derivatives more exact than its solver)."""
     span = abs(request.stop - request.start)
     return ContinuationOptions(
-        residual_tol=max(ContinuationOptions.residual_tol, 10.0 * residual_floor),
         parameter=request.parameter,
         p_min=min(request.start, request.stop), p_max=max(request.start, request.stop),
         direction=1 if request.stop >= request.start else -1,
-        ds=span / request.steps, ds_min=span * 1e-9, ds_max=span / 20.0,
-        max_points=request.points)
+        steps=Steps(ds=span / request.steps, ds_min=span * 1e-9, ds_max=span / 20.0,
+                    max_points=request.points,
+                    residual_tol=max(Steps.residual_tol, 10.0 * residual_floor)))
 
 
 def warm_start_deviation(system: Any, x: np.ndarray, p: np.ndarray, steps: tuple[float, ...],
@@ -160,62 +156,6 @@ def run_branch(request: BranchRequest, progress: bool = False) -> BranchRun:
         return BranchRun(branch=branch, fmu=fmu_record(model),
                          seconds={"settle": eq.seconds, "continuation": t2 - t1, "total": t2 - t0},
                          calls=model.counters.as_dict())
-
-
-@contextmanager
-def atomic_target(path: Path, overwrite: bool = False) -> Iterator[Path]:
-    """A temporary path beside `path` to write to; renamed onto `path` when the block ends
-    without error, removed otherwise. A finished result is kept unless overwrite."""
-    if path.exists() and not overwrite:
-        raise ResultExistsError(f"{path}: a finished result is already there; "
-                                "pass --overwrite to replace it")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
-    os.close(fd)
-    make_ordinary(tmp)
-    try:
-        yield Path(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-FIGURE_FORMATS = ("png", "pdf", "svg")
-# What every figure is saved as: PNG (for people) by default, cheap; PDF (for papers) or SVG
-# on request (`fmubif --figures png,pdf ...`; `fmubif --figures pdf plot FOLDER` later).
-figure_formats: tuple[str, ...] = ("png",)
-
-
-def set_figure_formats(formats: Sequence[str]) -> None:
-    """The formats every figure of this process is saved in from now on."""
-    global figure_formats
-    unknown = sorted(set(formats) - set(FIGURE_FORMATS))
-    if unknown or not formats:
-        raise ValueError(f"figure formats {', '.join(unknown) or '(none)'}: choose from "
-                         f"{', '.join(FIGURE_FORMATS)}")
-    figure_formats = tuple(dict.fromkeys(formats))
-
-
-def figure_files(path: Path) -> list[Path]:
-    """The files `save_figure` writes for `path`: one per format of `figure_formats`."""
-    return [path.with_suffix(f".{fmt}") for fmt in figure_formats]
-
-
-def save_figure(figure: Any, path: Path, overwrite: bool = False) -> list[Path]:
-    """Save a matplotlib figure in each of `figure_formats`, atomically."""
-    written = []
-    for target in figure_files(path):
-        with atomic_target(target, overwrite) as tmp:
-            figure.savefig(tmp, dpi=150, bbox_inches="tight")
-        written.append(target)
-    return written
-
-
-def write_text_atomic(path: Path, text: str, overwrite: bool = False) -> Path:
-    with atomic_target(path, overwrite) as tmp:
-        tmp.write_text(text, encoding="utf-8")
-    return path
 
 
 def write_branch(run: BranchRun, out: Path, y: str | int = "norm", overwrite: bool = False) -> list[Path]:

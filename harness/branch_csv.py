@@ -31,8 +31,8 @@ import numpy as np
 from continuation import Branch, BranchPoint, SpecialPoint
 from continuation.branch import LABELS
 
-from .analysis import write_text_atomic
 from .errors import FmuError, closest_names
+from .results import write_text_atomic
 
 MARKER = "# fmubif.branch/1 as CSV"
 _FIXED = "# fixed:"

@@ -25,6 +25,7 @@ A or only in B), then one section per comparison, each with its own "passed": "p
 "equilibrium", "failed"), "eigenvalues" ("a", "b" as [re, im] pairs), "branches"
 ("max_distance", "stability_contradicted_at"), "special_points" ("pairs", "unmatched");
 a section not computed is null. Then "tolerances" and "passed" (every section passed).
+`format_table` is the table `fmubif compare` prints, `write_files` the files it writes.
 """
 from __future__ import annotations
 
@@ -36,16 +37,19 @@ import numpy as np
 
 from continuation import Branch, BranchPoint, SpecialPoint
 
-from . import archive
+from . import plots
 from .analysis import BranchRequest, fmu_record, run_branch
-from .branch_csv import read_branch
+from .branch_csv import read_branch, write_branch_csv
 from .errors import FmiCallError, NonFiniteError
-from .fmu import FmuModel
+from .fmi import archive
+from .fmi.fmu import FmuModel
+from .fmi.system import FmuSystem
 from .mapping import Correspondence, Link, MappingError, MappingFile, Names, match
+from .results import figure_files, save_figure, write_json_atomic
 from .settle import SettleOptions, settle
-from .system import FmuSystem
 
 SCHEMA = "fmubif.compare/1"
+DIFFERENT = 3  # exit code of `fmubif compare`: a difference exceeds the tolerances
 _NO_P = np.zeros(0)
 
 
@@ -458,3 +462,142 @@ def _finish(comparison: Comparison, tol: Tolerances) -> Comparison:
     document["tolerances"] = asdict(tol)
     document["passed"] = all(section["passed"] for section in sections)
     return comparison
+
+
+# ---- the files and the table -------------------------------------------------------------
+
+def result_files(out: Path, with_branches: bool) -> list[Path]:
+    """What `write_files` writes in `out`: compare.json, with branches computed from FMUs both
+    branches as JSON and CSV, and the figure."""
+    names = ["compare.json"]
+    if with_branches:
+        names += ["branch_a.json", "branch_b.json", "branch_a.csv", "branch_b.csv"]
+    return [out / n for n in names] + figure_files(out / "compare.png")
+
+
+def write_files(comparison: Comparison, out: Path, y: str = "norm",
+                overwrite: bool = False) -> list[Path]:
+    """compare.json and, with branches, the figure (B in A's coordinates, state `y`) and the
+    computed branches as JSON and CSV."""
+    written = [write_json_atomic(out / "compare.json", comparison.document, overwrite)]
+    if comparison.branch_a is None:
+        return written
+    written += save_figure(plots.comparison_figure(comparison, y), out / "compare.png", overwrite)
+    fmus = comparison.document["a"].get("fmu"), comparison.document["b"].get("fmu")
+    if fmus[0] is not None:  # computed here: keep both branches, for fmubif and for others
+        for side, branch, fmu in (("a", comparison.branch_a, fmus[0]),
+                                  ("b", comparison.branch_b, fmus[1])):
+            written.append(write_json_atomic(out / f"branch_{side}.json", branch.to_dict(fmu=fmu),
+                                             overwrite))
+            written.append(write_branch_csv(branch, out / f"branch_{side}.csv",
+                                            overwrite=overwrite))
+    return written
+
+
+def _g(value: Any) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, (str, int)):
+        return str(value)
+    return f"{value:.10g}" if value == 0 or 1e-3 <= abs(value) < 1e7 else f"{value:.3e}"
+
+
+def _complex(pair: list[float]) -> str:
+    return f"{pair[0]:.8g}{pair[1]:+.8g}j"
+
+
+def format_table(comparison: Comparison) -> str:
+    """The largest difference of every check, every differing parameter and special point."""
+    d = comparison.document
+    rows: list[tuple[str, str, str, str, str, str, bool]] = []
+
+    def row(check: str, item: str, a: Any, b: Any, diff: Any, allowed: Any, ok: bool) -> None:
+        rows.append((check, item, _g(a), _g(b), _g(diff), _g(allowed), ok))
+
+    par = d["parameters"]
+    for p in par["differ"]:
+        row("parameter", f"{p['a']} / {p['b']}", p["value_a"], p["value_b_in_a"], p["difference"],
+            p["allowed"], False)
+    if not par["differ"]:
+        row("parameters", f"{par['compared']} matched", None, None, None, None, True)
+    if d["derivatives"] is not None:
+        eq = d["derivatives"]["equilibrium"]
+        w = eq["worst"]
+        row("equilibrium", f"{w['state_a']} / {w['state_b']}", w["a"], w["b_in_a"],
+            w["b_in_a"] - w["a"], w["allowed"], eq["passed"])
+        der = d["derivatives"]
+        w = der["worst"]
+        row("derivative", f"der({w['state_a']}), sample {w['sample']} of {der['samples']}",
+            w["a"], w["b_in_a"], der["max_scaled_difference"], w["allowed_scaled"], der["within"])
+        if der["failed"]:
+            refused = [sum(f[s] is not None for f in der["failed"]) for s in "ab"]
+            row("derivative", "sampled states refused", *refused, None, None,
+                all((f["a"] is None) == (f["b"] is None) for f in der["failed"]))
+        eig = d["eigenvalues"]
+        k = int(np.argmax(eig["difference"]))
+        row("eigenvalue", f"{k + 1} of {len(eig['a'])}", _complex(eig["a"][k]),
+            _complex(eig["b"][k]),
+            eig["max_difference"], eig["allowed"], eig["passed"])
+    br = d["branches"]
+    if br is not None:
+        if "max_distance" in br:
+            row("branch", f"distance over {_g(br['overlap'][0])}..{_g(br['overlap'][1])}", None,
+                None, br["max_distance"], d["tolerances"]["branch_tol"], br["max_distance"]
+                <= d["tolerances"]["branch_tol"])
+            bad = br["stability_contradicted_at"]
+            row("stability", "points contradicted", len(bad["a"]), len(bad["b"]), None, 0,
+                not bad["a"] and not bad["b"])
+        else:
+            row("branch", br["note"], None, None, None, None, False)
+        sp = d["special_points"]
+        if sp["compared"]:
+            for pair in sp["pairs"]:
+                name = f"{pair['label']} at {_g(pair['p_a'])}"
+                row(name, comparison.branch_a.parameter, pair["p_a"],
+                    pair["p_b_in_a"], pair["p_difference"], pair["p_allowed"],
+                    abs(pair["p_difference"]) <= pair["p_allowed"])
+                if "omega_a" in pair:
+                    row(name, "omega", pair["omega_a"], pair["omega_b"], pair["omega_difference"],
+                        pair["omega_allowed"],
+                        abs(pair["omega_difference"]) <= pair["omega_allowed"])
+                if "criticality_a" in pair:
+                    row(name, "criticality (l1 " + ("by value" if "l1_allowed" in pair else "sign")
+                        + ")", pair["criticality_a"], pair["criticality_b"], None, None,
+                        pair["criticality_a"] == pair["criticality_b"])
+            for u in sp["unmatched"]:
+                row(f"{u['label']} at {_g(u['p'])}", f"only in {u['side'].upper()}", None, None,
+                    None, None, False)
+        else:
+            row("special points", sp["note"], None, None, None, None, True)
+    head = ("check", "item", "A", "B (in A)", "difference", "allowed", "")
+    table = [head] + [r[:6] + ("ok" if r[6] else "DIFFERS",) for r in rows]
+    widths = [max(len(r[i]) for r in table) for i in range(len(head))]
+    lines = ["  ".join(cell.ljust(w) for cell, w in zip(r, widths)).rstrip() for r in table]
+    lines.insert(1, "-" * len(lines[0]))
+    notes = [f"note: branch {side} stopped early: {message}"
+             for side, complete, message in zip("AB", br["complete"], br["messages"])
+             if not complete] if br is not None and "complete" in br else []
+    return "\n".join(_header(comparison) + lines + notes + [_verdict(comparison)])
+
+
+def _header(comparison: Comparison) -> list[str]:
+    d = comparison.document
+    side = {k: d[k].get("fmu", {}).get("path") if "fmu" in d[k] else d[k]["branch"] for k in "ab"}
+    m = d["mapping"]
+    only = [f"only in {s.upper()}: " + ", ".join(f"{k} {', '.join(v)}" for k, v in
+                                                 m[f"only_in_{s}"].items() if v)
+            for s in "ab" if any(m[f"only_in_{s}"].values())]
+    return [f"A: {comparison.names[0]} ({side['a']})",
+            f"B: {comparison.names[1]} ({side['b']})"
+            + (f" through {m['file']}" if m["file"] else " (matched by name)"),
+            f"matched {len(m['states'])} states and {len(m['parameters'])} parameters"
+            + ("; " + "; ".join(only) if only else ""), ""]
+
+
+def _verdict(comparison: Comparison) -> str:
+    if comparison.passed:
+        return "\nA and B agree within the tolerances"
+    differ = [p["a"] if p["a"] == p["b"] else f"{p['a']} (B: {p['b']})"
+              for p in comparison.document["parameters"]["differ"]]
+    return (f"\nA and B DIFFER (exit code {DIFFERENT})"
+            + (f"; parameters with different values: {', '.join(differ)}" if differ else ""))

@@ -24,10 +24,10 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 from fmpy.model_description import ModelDescription
 
-from . import archive
 from .errors import FmiCallError, FmuError, NonFiniteError, UnknownVariableError
-from .fmu import LogSink, logging_callbacks, problem_categories
-from .system import FmuSystem
+from .fmi import archive
+from .fmi.fmu import LogSink, logging_callbacks, problem_categories
+from .fmi.system import FmuSystem
 from .timedomain import ClassifyOptions, ClassifyResult, judge, read_output
 
 Array = np.ndarray

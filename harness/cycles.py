@@ -28,14 +28,14 @@ import numpy as np
 from continuation import Branch
 from continuation.plot import draw_styled
 
-from .analysis import save_figure, warm_start_deviation
-from .archive import check_fmu
-from .errors import (FmiCallError, FmuError, FmuFileNotFoundError, FmuWorkerError,
-                     NonFiniteError, closest_names)
-from .isolation import IsolationOptions, open_system
+from .analysis import warm_start_deviation
+from .errors import (FmiCallError, FmuError, FmuFileNotFoundError, FmuWorkerError, NonFiniteError,
+                     closest_names)
+from .fmi.archive import check_fmu
+from .fmi.isolation import IsolationOptions, open_system
 from .parallel import Parallel, run_tasks
 from .progress import progress_bar
-from .results import write_json_atomic
+from .results import save_figure, write_json_atomic
 from .resume import load_finished
 
 if TYPE_CHECKING:  # the solver's scipy imports only when a family is computed or drawn
@@ -193,17 +193,18 @@ def cycle_options(family: Family, nominals: np.ndarray, residual_floor: float) -
     or 2n evaluations (the gear's 25 times an evaluation) and a chord iteration one: up to
     20 of them, 10 before the step shrinks (measured on the gear: the chord from the last
     point's matrix contracts by 0.2 per iteration and needs 10 to 12 on long steps)."""
-    from continuation import CycleOptions
+    from continuation import CYCLE_STEPS, CycleOptions
 
     lo, hi = family.p_range
     span = hi - lo
     o = family.options
-    return CycleOptions(parameter=family.parameter, p_min=lo, p_max=hi, ds=0.05,
-                        ds_min=1e-9 * max(span, 1.0), ds_max=max(span / o.steps, 0.05),
-                        max_points=o.points, ntst=o.ntst, ncol=o.ncol, chord=True,
-                        newton_target_iter=10, max_newton_iter=20,
-                        scales=tuple(float(v) for v in nominals),
-                        residual_tol=max(CycleOptions.residual_tol, 10.0 * residual_floor))
+    steps = replace(CYCLE_STEPS, ds=0.05, ds_min=1e-9 * max(span, 1.0),
+                    ds_max=max(span / o.steps, 0.05), max_points=o.points,
+                    newton_target_iter=10, max_newton_iter=20,
+                    residual_tol=max(CYCLE_STEPS.residual_tol, 10.0 * residual_floor))
+    return CycleOptions(parameter=family.parameter, p_min=lo, p_max=hi, steps=steps,
+                        ntst=o.ntst, ncol=o.ncol, chord=True,
+                        scales=tuple(float(v) for v in nominals))
 
 
 def residual_floor(system: Any, x: np.ndarray, p: np.ndarray, period: float) -> float:
@@ -226,18 +227,22 @@ def family_document(family: Family, cycles: CycleBranch, options: CycleOptions,
 
 def recorded_options(doc: Mapping[str, Any], points: int) -> CycleOptions:
     """The options a family was continued with, the point budget replaced."""
-    from continuation import CycleOptions
+    from continuation import CYCLE_STEPS, CycleOptions
 
     given = dict(doc["options"])
     scales = given.pop("scales")
-    return replace(CycleOptions(**given, scales=None if scales is None else tuple(scales)),
-                   max_points=points)
+    if "steps" in given:
+        steps = given.pop("steps")
+    else:  # a record written before the steps were nested holds their fields flat
+        steps = {name: given.pop(name) for name in asdict(CYCLE_STEPS) if name in given}
+    return CycleOptions(**given, steps=replace(CYCLE_STEPS, **{**steps, "max_points": points}),
+                        scales=None if scales is None else tuple(scales))
 
 
 def run_family(family: Family, resume: bool = False, progress: bool = False) -> CycleBranch:
     """The family from its Hopf point, or with `resume` what is left of it in its file (a
     finished one is read back); written to its file after every point."""
-    from continuation.periodic import CycleBranch, continue_cycles, resume_cycles
+    from continuation import CycleBranch, continue_cycles, resume_cycles
 
     path = family_file(family.out, family.k)
     earlier = load_finished(path) if resume else None
@@ -315,7 +320,7 @@ def cycles_figure(branch: Branch, cycles: Mapping[int, CycleBranch], state: str)
     cycles above them (stable solid, unstable dashed, special points labelled)."""
     from matplotlib.figure import Figure
 
-    from continuation.periodic import plot_cycle_amplitude
+    from continuation import plot_cycle_amplitude
 
     ax = Figure(figsize=(7, 4.5)).add_subplot()
     draw_styled(ax, branch.p, np.zeros(len(branch.points)), branch.stable,

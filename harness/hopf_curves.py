@@ -14,11 +14,11 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from continuation import HopfCurve, HopfCurveOptions, continue_hopf
+from continuation import HopfCurve, HopfCurveOptions, Steps, continue_hopf
 
-from .analysis import BranchRequest, SweepRun, save_figure
-from .isolation import open_system
-from .results import write_json_atomic
+from .analysis import BranchRequest, SweepRun
+from .fmi.isolation import open_system
+from .results import save_figure, write_json_atomic
 
 
 class ScaledParameters:
@@ -105,14 +105,14 @@ def hopf_curves(request: BranchRequest, sweep: SweepRun,
                 scaled = ScaledParameters(system, span)
                 # the eigenvector rows are of the size of |J|: hold them to round-off of that
                 scale = float(np.linalg.norm(scaled.jac_x(np.asarray(hopf.x), p / span), np.inf))
-                residual_tol = max(HopfCurveOptions.residual_tol, 1e-12 * scale)
+                steps = Steps(ds=curves.ds, ds_max=curves.ds_max, max_points=curves.max_points,
+                              residual_tol=max(Steps.residual_tol, 1e-12 * scale))
                 halves = []
                 for direction in (-1, 1):
                     options = HopfCurveOptions(
                         parameters=names, p_min=tuple(lo / s for (lo, _), s in zip(curves.bounds, span)),
                         p_max=tuple(hi / s for (_, hi), s in zip(curves.bounds, span)),
-                        direction=direction, ds=curves.ds, ds_max=curves.ds_max,
-                        max_points=curves.max_points, residual_tol=residual_tol)
+                        direction=direction, steps=steps)
                     halves.append(continue_hopf(scaled, np.asarray(hopf.x), p / span, float(hopf.omega), options))
             if not any(h.points for h in halves):
                 failed.append({sweep.parameter: hopf.p, sweep.across: level,

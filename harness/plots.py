@@ -8,18 +8,25 @@ verify.json), so `fmubif plot DIR` redraws exactly what the commands drew.
 - boundary: the stability boundary through the Hopf points, the unstable region shaded, and
   the time-domain verdicts s/u/m on it (its Fig. 7b);
 - verify: the verdicts alone, when there is no sweep to draw them on (on their grid of two
-  parameters, or against their growth rates along one).
+  parameters, or against their growth rates along one);
+- compare: the two branches of `fmubif compare`, B in A's coordinates, over the largest real
+  part of their eigenvalues.
 """
 from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any, Mapping, Optional, Sequence
+from typing import TYPE_CHECKING, Any, Mapping, Optional, Sequence
 
 import numpy as np
 
 from continuation import Branch, plot_branch
 from continuation.plot import branch_values
+
+from .results import save_figure
+
+if TYPE_CHECKING:
+    from .compare import Comparison
 
 Doc = Mapping[str, Any]
 SPECIAL = ("HB", "LP", "BP")
@@ -272,9 +279,7 @@ def figures(folder: Path) -> dict[str, Any]:
 
 def draw_all(folder: Path, names: Sequence[str] = (), overwrite: bool = True) -> list[Path]:
     """Draw the figures of `folder` (only `names`, if given) beside the files, in the formats
-    of `analysis.save_figure`."""
-    from .analysis import save_figure
-
+    of `results.figure_formats`."""
     found = figures(folder)
     if not found:
         raise FileNotFoundError(f"{folder}: no branch.json, sweep.json or verify.json to plot")
@@ -283,3 +288,48 @@ def draw_all(folder: Path, names: Sequence[str] = (), overwrite: bool = True) ->
         if not names or name in names:
             written += save_figure(fig, folder / f"{name}.png", overwrite=overwrite)
     return written
+
+
+# ---- fmubif compare --------------------------------------------------------------------------
+
+COLORS = ("tab:blue", "tab:orange")
+WIDTHS = (4.0, 1.5)  # A broad beneath B: where they agree, both stay visible
+
+
+def comparison_figure(comparison: "Comparison", y: str = "norm") -> Any:
+    """Both branches, B in A's coordinates: the branch on top (stable solid, unstable dashed,
+    labels), the largest real part of the eigenvalues below (where both have them)."""
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+
+    a, b = comparison.branch_a, comparison.branch_b_in_a
+    assert a is not None and b is not None
+    fig = Figure(figsize=(7, 6))
+    top, bottom = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 2]})
+    for branch, color, width in zip((a, b), COLORS, WIDTHS):
+        drawn = len(top.lines)
+        plot_branch(branch, y=y, ax=top, color=color)
+        for line in top.lines[drawn:]:
+            if line.get_linestyle() != "None":  # the branch, not its markers
+                line.set_linewidth(width)
+        leading = _leading(branch)
+        if leading is not None:
+            bottom.plot(branch.p, leading, color=color, linewidth=width)
+    labels = [f"A: {comparison.names[0]}", f"B: {comparison.names[1]} (in A's coordinates)"]
+    top.legend([Line2D([], [], color=c, linewidth=w) for c, w in zip(COLORS, WIDTHS)], labels,
+               loc="best", fontsize=8)
+    verdict = "agree within" if comparison.passed else "DIFFER beyond"
+    top.set_title(f"{comparison.names[0]} vs {comparison.names[1]}: {verdict} the tolerances")
+    top.set_xlabel("")
+    bottom.axhline(0.0, color="k", linewidth=0.8)
+    bottom.set_xlabel(a.parameter)
+    bottom.set_ylabel("max Re(eigenvalue)")
+    for ax in (top, bottom):
+        ax.grid(True, alpha=0.3)
+    return fig
+
+
+def _leading(branch: Branch) -> Optional[np.ndarray]:
+    if not all(pt.eigenvalues.size for pt in branch.points):
+        return None  # a CSV branch: no eigenvalues
+    return np.array([pt.eigenvalues.real.max() for pt in branch.points])

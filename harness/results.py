@@ -1,26 +1,35 @@
 """Result files: written atomically, never overwriting a finished result unless asked.
 
-`write_json_atomic` writes to a temporary file in the target's folder, fsyncs it, and
-moves it into place, so a reader sees either the old file, or nothing, or the whole new
-file. Without `overwrite` the move is a hard link, which fails if the target appeared in
-the meantime, so two writers cannot both think they won.
+Every result file (JSON, text, figures) is written through `atomic_target`: to a temporary
+file in the target's folder, fsynced, then moved into place, so a reader sees either the old
+file, or nothing, or the whole new file, even after a crash. Without `overwrite` the move is a
+hard link, which fails if the target appeared in the meantime, so two writers cannot both
+think they won. `refuse_existing` is the one check that a result is not in the way, made
+before a long computation as well as at the write.
+
+Figures are saved in each format of `figure_formats` (PNG by default; `fmubif --figures`).
 """
 from __future__ import annotations
 
 import json
 import os
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Iterator, Sequence
 
 import numpy as np
 
 from .errors import ResultExistsError
 
 if TYPE_CHECKING:
-    from .fmu import FmuModel
+    from .fmi.fmu import FmuModel
     from .settle import SettleResult
 
+FIGURE_FORMATS = ("png", "pdf", "svg")
+# What every figure is saved as: PNG (for people) by default, cheap; PDF (for papers) or SVG
+# on request (`fmubif --figures png,pdf ...`; `fmubif --figures pdf plot FOLDER` later).
+figure_formats: tuple[str, ...] = ("png",)
 
 def _plain(value: Any) -> Any:
     """json.dump's fallback for numpy values."""
@@ -33,27 +42,34 @@ def _plain(value: Any) -> Any:
     raise TypeError(f"{type(value).__name__} is not JSON serialisable")
 
 
-def refuse_existing(path: Path | str, overwrite: bool = False) -> None:
-    """ResultExistsError if a finished result is at path and not overwrite: checked before a
-    long computation, so that its results are not lost to a folder already in use."""
-    if Path(path).exists() and not overwrite:
-        raise _exists(Path(path))
+def refuse_existing(*paths: Path | str, overwrite: bool = False, what: str = "a finished result",
+                    hint: str = "pass overwrite=True (command line: --overwrite) to replace it"
+                    ) -> None:
+    """ResultExistsError naming the first of `paths` that exists, unless overwrite: checked
+    before a long computation, so that its results are not lost to a folder already in use,
+    and again by `atomic_target` at the write."""
+    if overwrite:
+        return
+    for path in map(Path, paths):
+        if path.exists():
+            raise ResultExistsError(f"{path}: {what} is already there; {hint}")
 
 
-def write_json_atomic(path: Path | str, obj: Any, overwrite: bool = False) -> Path:
-    """Write obj as JSON to path atomically; ResultExistsError if path exists and not overwrite."""
+@contextmanager
+def atomic_target(path: Path | str, overwrite: bool = False) -> Iterator[Path]:
+    """A temporary path beside `path` to write to (a hidden name ending in .tmp, which no
+    reader takes for a result); when the block ends without error it is fsynced and moved onto
+    `path`, otherwise removed. ResultExistsError if a finished result is at `path` and not
+    overwrite."""
     path = Path(path)
-    if path.exists() and not overwrite:
-        raise _exists(path)
+    refuse_existing(path, overwrite=overwrite)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
     make_ordinary(tmp)
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            json.dump(obj, fh, indent=2, default=_plain, allow_nan=False)
-            fh.write("\n")
-            fh.flush()
-            os.fsync(fh.fileno())
+        yield Path(tmp)
+        _fsync_file(tmp)
         if overwrite:
             os.replace(tmp, path)
         else:
@@ -62,7 +78,47 @@ def write_json_atomic(path: Path | str, obj: Any, overwrite: bool = False) -> Pa
         _unlink_quietly(tmp)
         raise
     _fsync_folder(path.parent)
-    return path
+
+
+def write_json_atomic(path: Path | str, obj: Any, overwrite: bool = False) -> Path:
+    """Write obj as JSON to path atomically; ResultExistsError if path exists and not overwrite."""
+    with atomic_target(path, overwrite) as tmp:
+        with open(tmp, "w", encoding="utf-8") as fh:
+            json.dump(obj, fh, indent=2, default=_plain, allow_nan=False)
+            fh.write("\n")
+    return Path(path)
+
+
+def write_text_atomic(path: Path | str, text: str, overwrite: bool = False) -> Path:
+    """Write text (UTF-8) to path atomically; ResultExistsError if path exists and not overwrite."""
+    with atomic_target(path, overwrite) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+    return Path(path)
+
+
+def set_figure_formats(formats: Sequence[str]) -> None:
+    """The formats every figure of this process is saved in from now on."""
+    global figure_formats
+    unknown = sorted(set(formats) - set(FIGURE_FORMATS))
+    if unknown or not formats:
+        raise ValueError(f"figure formats {', '.join(unknown) or '(none)'}: choose from "
+                         f"{', '.join(FIGURE_FORMATS)}")
+    figure_formats = tuple(dict.fromkeys(formats))
+
+
+def figure_files(path: Path) -> list[Path]:
+    """The files `save_figure` writes for `path`: one per format of `figure_formats`."""
+    return [path.with_suffix(f".{fmt}") for fmt in figure_formats]
+
+
+def save_figure(figure: Any, path: Path, overwrite: bool = False) -> list[Path]:
+    """Save a matplotlib figure in each of `figure_formats`, atomically."""
+    written = []
+    for target in figure_files(path):
+        with atomic_target(target, overwrite) as tmp:
+            figure.savefig(tmp, format=target.suffix[1:], dpi=150, bbox_inches="tight")
+        written.append(target)
+    return written
 
 
 def make_ordinary(path: str | Path) -> None:
@@ -77,10 +133,9 @@ def _link_new(tmp: str, path: Path) -> None:
     try:
         os.link(tmp, path)
     except FileExistsError:
-        raise _exists(path) from None
+        refuse_existing(path)
     except OSError:  # a file system without hard links
-        if path.exists():
-            raise _exists(path) from None
+        refuse_existing(path)
         os.replace(tmp, path)
         return
     os.unlink(tmp)
@@ -93,9 +148,13 @@ def _unlink_quietly(path: str) -> None:
         pass
 
 
-def _exists(path: Path) -> ResultExistsError:
-    return ResultExistsError(f"{path}: a finished result is already there; "
-                             "pass overwrite=True (command line: --overwrite) to replace it")
+def _fsync_file(path: str) -> None:
+    """The file's data on disk before it takes the target's name."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
 
 
 def _fsync_folder(folder: Path) -> None:

@@ -11,8 +11,7 @@ import json
 from pathlib import Path
 from typing import Any, Mapping
 
-from .errors import ResultExistsError
-from .results import write_json_atomic
+from .results import refuse_existing, write_json_atomic
 
 MANIFEST_SCHEMA = "fmubif.manifest/1"
 MANIFEST = "manifest.json"
@@ -49,9 +48,8 @@ def prepare_folder(out: Path, command: str, settings: Mapping[str, Any], resume:
                               + (f" (and {', '.join(differing[1:])})" if differing[1:] else "")
                               + "; use another --out, or --overwrite to start again")
         return
-    if path.exists() and not overwrite:
-        raise ResultExistsError(f"{out}: holds earlier work ({MANIFEST}); pass --resume to "
-                                "finish it or --overwrite to start again")
+    refuse_existing(path, overwrite=overwrite, what="the manifest of earlier work",
+                    hint="pass --resume to finish it or --overwrite to start again")
     write_json_atomic(path, wanted, overwrite=True)
 
 

@@ -19,7 +19,7 @@ from typing import Optional
 import numpy as np
 
 from .errors import SettleError
-from .system import FmuSystem
+from .fmi.system import FmuSystem
 from .timedomain import IntegratorOptions, integrate
 
 Array = np.ndarray

@@ -17,10 +17,9 @@ from pathlib import Path
 from typing import Mapping, Optional, Sequence
 
 from . import plots
-from .analysis import (BranchRequest, BranchRun, branch_from_record, branch_settings,
-                       hopf_table, run_branch,
-                       run_sweep, sweep_values, write_branch, write_sweep, write_text_atomic)
-from .embedded import DEFAULT_MODEL, embedded_fmu
+from .analysis import (BranchRequest, BranchRun, branch_from_record, branch_settings, hopf_table,
+                       run_branch, run_sweep, sweep_values, write_branch, write_sweep)
+from .fmi.embedded import DEFAULT_MODEL, embedded_fmu
 from .parallel import Parallel
 from .resume import prepare_folder
 from .settle import SettleOptions

@@ -16,8 +16,8 @@ import tomllib
 from pathlib import Path
 from typing import Any, Mapping
 
-from .archive import check_fmu
 from .errors import FmuError, StudyFileError, closest_names
+from .fmi.archive import check_fmu
 from .settle import SettleOptions
 from .study import StudyPlan
 from .verify import VerifyOptions

@@ -23,8 +23,8 @@ from typing import Callable, Literal, Optional
 
 import numpy as np
 
+from .fmi.system import FmuSystem
 from .progress import progress_bar
-from .system import FmuSystem
 
 Array = np.ndarray
 

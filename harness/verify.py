@@ -36,19 +36,19 @@ from typing import Any, Literal, Mapping, Optional, Sequence
 
 import numpy as np
 
-from .archive import check_fmu
 from .cosim import CoSimulation, classify_cosim, start_problem
 from .errors import FmiCallError, FmuError, FmuWorkerError, NonFiniteError, SettleError
-from .isolation import IsolatedFmuSystem, IsolationOptions, open_system, should_isolate
+from .fmi.archive import check_fmu
+from .fmi.isolation import IsolatedFmuSystem, IsolationOptions, open_system, should_isolate
+from .fmi.system import FmuSystem
 from .parallel import Parallel, run_tasks
 from .plots import interval_edges
-from .results import write_json_atomic
+from .results import save_figure, write_json_atomic
 from .resume import load_finished, plain
 from .settle import SettleOptions, settle
-from .system import FmuSystem
-from .timedomain import (AUTO, ClassifyOptions, ClassifyResult, WindowOptions, classify, fit_envelope,
-                         judge_decided, linear_modes, plan_window, read_output, run_until_decided,
-                         window_judge)
+from .timedomain import (AUTO, ClassifyOptions, ClassifyResult, WindowOptions, classify,
+                         fit_envelope, judge_decided, linear_modes, plan_window, read_output,
+                         run_until_decided, window_judge)
 
 VERIFY_SCHEMA = "fmubif.verify/1"
 Axis = tuple[str, tuple[float, ...]]
@@ -342,7 +342,6 @@ def verify_cost(run: VerifyRun) -> dict[str, Any]:
 
 def write_verify(run: VerifyRun, out: Path, overwrite: bool = False) -> list[Path]:
     """verify.json, verify.png/.pdf (the verdicts on their grid) and verify_timing.json."""
-    from .analysis import save_figure
     from .plots import verify_figure
 
     doc = verify_document(run)

@@ -8,9 +8,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from fixtures.fixture_fmus import build_fixture
-from harness.embedded import embedded_fmu
+
+from harness.fmi.embedded import embedded_fmu
 
 CACHE = Path(__file__).parent / ".cache"
 # Vendor FMUs exported by OpenModelica (FMI 2.0 ME + CS) and one FMI 3.0 CS-only FMU,

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from continuation import ContinuationOptions, FunctionSystem, continue_equilibrium
+from continuation import ContinuationOptions, FunctionSystem, Steps, continue_equilibrium
 from harness.analysis import BranchRequest, run_branch, run_sweep, write_branch, write_sweep
 from harness.errors import ResultExistsError
 
@@ -59,7 +59,8 @@ def test_first_lyapunov_through_the_fmu_equals_python_model(wheel_branch) -> Non
     finite differences of third order, so 1e-4 relative is the agreement to expect."""
     system = FunctionSystem(python_wheel, n=3, parameter_names=["V"])
     ref = continue_equilibrium(system, np.zeros(3), [1.0],
-                               ContinuationOptions(parameter="V", p_min=1.0, p_max=80.0, ds=1.0, ds_max=4.0))
+                               ContinuationOptions(parameter="V", p_min=1.0, p_max=80.0,
+                                                   steps=Steps(ds=1.0, ds_max=4.0)))
     ours = wheel_branch.branch.special_of("HB")
     theirs = ref.special_of("HB")
     assert [h.criticality for h in ours] == [h.criticality for h in theirs]
@@ -112,7 +113,7 @@ def test_gear_branches_settle_at_the_fmu_residual_floor() -> None:
     """NoseGear solves its constraints iteratively, so its derivatives carry a floor of about
     1e-7 (scaled) that Newton cannot reduce; at Fz = 25 and 35 kN settling used to fail there.
     Newton now stops when its step is below 1e-10 of the nominals, and both branches run."""
-    from harness.embedded import embedded_fmu
+    from harness.fmi.embedded import embedded_fmu
 
     request = BranchRequest(embedded_fmu("NoseGear"), "V", 1.0, 80.0, {"damper_scale": 0.03})
     sweep = run_sweep(request, "Fz", [25000.0, 35000.0])
@@ -125,7 +126,7 @@ def test_gear_branch_reaches_the_top_speed() -> None:
     """The gear's derivatives change by ~4e-7 when its inner solver starts from a point 1 %
     of the nominals away; a corrector tolerance below that failed near V = 79 m/s (MX). The
     floor is measured at the settled point and the branch runs to the bound."""
-    from harness.embedded import embedded_fmu
+    from harness.fmi.embedded import embedded_fmu
 
     run = run_branch(BranchRequest(embedded_fmu("NoseGear"), "V", 1.0, 80.0,
                                    {"Fz": 20000.0, "damper_scale": 0.03}))

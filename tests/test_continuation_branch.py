@@ -7,7 +7,7 @@ import pytest
 
 matplotlib.use("Agg")
 
-from continuation import (Branch, ContinuationOptions, FunctionSystem, System,  # noqa: E402
+from continuation import (Branch, ContinuationOptions, FunctionSystem, Steps, System,  # noqa: E402
                           continue_equilibrium, format_special_table, plot_branch)
 
 P_FAIL = 0.8
@@ -29,7 +29,7 @@ def brusselator_branch() -> Branch:
         A, B = p
         return np.array([A - (B + 1) * x[0] + x[0] ** 2 * x[1], B * x[0] - x[0] ** 2 * x[1]])
     system = FunctionSystem(f, 2, ["A", "B"], ["X", "Y"])
-    opts = ContinuationOptions(parameter="B", p_min=1.0, p_max=8.0, ds=0.05)
+    opts = ContinuationOptions(parameter="B", p_min=1.0, p_max=8.0, steps=Steps(ds=0.05))
     return continue_equilibrium(system, [2.0, 0.5], [2.0, 1.0], opts)
 
 
@@ -41,7 +41,7 @@ def test_function_system_is_a_system():
 @pytest.mark.parametrize("fail, text", [("raise", "outside the model's domain"),
                                         ("nan", "non-finite")])
 def test_corrector_failure_ends_with_mx_and_keeps_points(fail, text):
-    opts = ContinuationOptions(parameter="p", p_min=0.0, p_max=2.0, ds=0.05, ds_min=1e-6)
+    opts = ContinuationOptions(parameter="p", p_min=0.0, p_max=2.0, steps=Steps(ds=0.05, ds_min=1e-6))
     reference = continue_equilibrium(fold_system(), [0.5], [0.25, 0.0], opts)
     branch = continue_equilibrium(fold_system(fail), [0.5], [0.25, 0.0], opts)
     assert not branch.success
@@ -59,7 +59,7 @@ def test_corrector_failure_ends_with_mx_and_keeps_points(fail, text):
 
 
 def test_point_budget_ends_with_uz():
-    opts = ContinuationOptions(parameter="p", p_min=0.0, p_max=2.0, ds=0.01, max_points=5)
+    opts = ContinuationOptions(parameter="p", p_min=0.0, p_max=2.0, steps=Steps(ds=0.01, max_points=5))
     seen = []
     branch = continue_equilibrium(fold_system(), [0.5], [0.25, 3.0], opts,
                                   progress=lambda i, p: seen.append((i, p)))
@@ -82,7 +82,7 @@ def test_bad_input_is_refused():
     with pytest.raises(ValueError, match="outside"):
         continue_equilibrium(fold_system(), [0.5], [0.25, 0.0], ContinuationOptions(p_min=1.0))
     with pytest.raises(ValueError):
-        ContinuationOptions(ds=1.0, ds_max=0.5)
+        ContinuationOptions(steps=Steps(ds=1.0, ds_max=0.5))
 
 
 def test_branch_json_round_trip():
@@ -143,7 +143,8 @@ def test_missed_special_point_is_reported():
     def f(x, p):
         A, B = p
         return np.array([A - (B + 1) * x[0] + x[0] ** 2 * x[1], B * x[0] - x[0] ** 2 * x[1]])
-    opts = ContinuationOptions(parameter="B", p_min=1.0, p_max=8.0, ds=0.05, detect_hopf=False)
+    opts = ContinuationOptions(parameter="B", p_min=1.0, p_max=8.0, steps=Steps(ds=0.05),
+                               detect_hopf=False)
     branch = continue_equilibrium(FunctionSystem(f, 2, ["A", "B"]), [2.0, 0.5], [2.0, 1.0], opts)
     assert not branch.special
     (warning,) = branch.diagnostics["warnings"]

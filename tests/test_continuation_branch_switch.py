@@ -11,7 +11,7 @@ import json
 import numpy as np
 import pytest
 
-from continuation import (Branch, ContinuationOptions, FunctionSystem, continue_equilibrium,
+from continuation import (Branch, ContinuationOptions, FunctionSystem, Steps, continue_equilibrium,
                           switch_branch)
 
 BRANCH_ABS = 1e-10  # the issue's tolerance along the new branch
@@ -32,7 +32,7 @@ def trivial_branch(system, opts, x0):
 def test_transcritical_from_the_trivial_branch(direction):
     """x' = p x - x^2: the branch x = 0 meets x = p at the BP p = 0."""
     system = one_dimensional(lambda x, p: p * x - x ** 2)
-    opts = ContinuationOptions(parameter="p", p_min=-1.0, p_max=1.0, ds=0.1)
+    opts = ContinuationOptions(parameter="p", p_min=-1.0, p_max=1.0, steps=Steps(ds=0.1))
     branch, bp = trivial_branch(system, opts, [0.0])
     new = switch_branch(system, branch, bp, opts, direction)
     assert new.success, new.message
@@ -53,7 +53,7 @@ def test_transcritical_from_the_trivial_branch(direction):
 def test_transcritical_back_to_the_trivial_branch():
     """From the branch x = p, the BP leads to x = 0."""
     system = one_dimensional(lambda x, p: p * x - x ** 2)
-    opts = ContinuationOptions(parameter="p", p_min=-1.0, p_max=1.0, ds=0.1)
+    opts = ContinuationOptions(parameter="p", p_min=-1.0, p_max=1.0, steps=Steps(ds=0.1))
     branch, bp = trivial_branch(system, opts, [-1.0])
     np.testing.assert_allclose(branch.x[:, 0], branch.p, atol=BRANCH_ABS, rtol=0)
     new = switch_branch(system, branch, bp, opts, direction=1)
@@ -68,7 +68,7 @@ def test_pitchfork(direction, sign):
     (direction +1: the half with x > 0). x^2 = p is checked rather than x = sqrt(p),
     whose slope is infinite at the BP."""
     system = one_dimensional(lambda x, p: p * x - x ** 3)
-    opts = ContinuationOptions(parameter="p", p_min=-1.0, p_max=1.0, ds=0.1)
+    opts = ContinuationOptions(parameter="p", p_min=-1.0, p_max=1.0, steps=Steps(ds=0.1))
     branch, bp = trivial_branch(system, opts, [0.0])
     new = switch_branch(system, branch, bp, opts, direction)
     assert new.success, new.message
@@ -96,7 +96,7 @@ def rotated_system(theta: float) -> FunctionSystem:
 def test_two_dimensional_branch_point_with_a_rotated_null_vector():
     theta = 0.7
     system, R = rotated_system(theta)
-    opts = ContinuationOptions(parameter="p", p_min=-1.0, p_max=1.0, ds=0.1)
+    opts = ContinuationOptions(parameter="p", p_min=-1.0, p_max=1.0, steps=Steps(ds=0.1))
     branch, bp = trivial_branch(system, opts, [0.0, 0.0])
     assert abs(bp.p) < 1e-10
     new = switch_branch(system, branch, bp, opts, direction=1)
@@ -125,7 +125,7 @@ def test_branch_point_between_curved_branches_in_three_dimensions():
         return Q @ np.array([(p - 1) * y[0] - y[0] ** 2, -q * y[1] + y[0] ** 2,
                              -2 * (y[2] - np.sin(p))])
     system = FunctionSystem(f, 3, ["p", "q"])
-    opts = ContinuationOptions(parameter="p", p_min=0.0, p_max=2.0, ds=0.1)
+    opts = ContinuationOptions(parameter="p", p_min=0.0, p_max=2.0, steps=Steps(ds=0.1))
     branch = continue_equilibrium(system, Q @ [0.0, 0.0, 0.0], [0.0, 2.0], opts)
     (bp,) = branch.special_of("BP")
     # located on the branch by the sign of a determinant of finite-difference Jacobians
@@ -147,9 +147,9 @@ def test_not_a_branch_point_is_reported():
     """Asked to switch at a fold labelled as a BP: H_u = [-2x, 1] has full rank there, so
     there is no second branch, and the result says so."""
     system = one_dimensional(lambda x, p: p - x ** 2)  # a fold at p = 0, no BP
-    opts = ContinuationOptions(parameter="p", p_min=-1.0, p_max=1.0, ds=0.1)
+    opts = ContinuationOptions(parameter="p", p_min=-1.0, p_max=1.0, steps=Steps(ds=0.1))
     branch = continue_equilibrium(system, [1.0], [1.0], ContinuationOptions(
-        parameter="p", p_min=-1.0, p_max=1.0, ds=0.1, direction=-1))
+        parameter="p", p_min=-1.0, p_max=1.0, steps=Steps(ds=0.1), direction=-1))
     (lp,) = branch.special_of("LP")
     fake = type(lp)("BP", lp.p, lp.x, index=lp.index)
     new = switch_branch(system, branch, fake, opts)

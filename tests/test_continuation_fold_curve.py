@@ -9,13 +9,14 @@ from finite-difference Jacobians (~1e-10) and second differences (~1e-8 relative
 set the tolerances below.
 """
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from continuation import (ContinuationOptions, FoldCurve, FoldCurveOptions, FunctionSystem,
-                          HopfCurve, HopfCurveOptions, continue_equilibrium, continue_fold,
-                          continue_hopf, fold_start, hopf_start, plot_fold_curve)
+from continuation import (CURVE_STEPS, ContinuationOptions, FoldCurve, FoldCurveOptions,
+                          FunctionSystem, HopfCurve, HopfCurveOptions, Steps, continue_equilibrium,
+                          continue_fold, continue_hopf, fold_start, hopf_start, plot_fold_curve)
 
 # the corrector's absolute accuracy in the parameters (see the module docstring)
 CURVE_ABS = 1e-10
@@ -39,9 +40,9 @@ def cusp_curve(jacobian: bool = False) -> FoldCurve:
                             ["b1", "b2"], ["x"], **jac)
     return fold_curve_from_branch(
         system, [-1.5], [-1.5, 1.0],
-        ContinuationOptions(parameter="b1", p_min=-2.0, p_max=2.0, ds=0.05),
+        ContinuationOptions(parameter="b1", p_min=-2.0, p_max=2.0, steps=Steps(ds=0.05)),
         FoldCurveOptions(parameters=("b1", "b2"), p_min=(-2.0, -1.0), p_max=(2.0, 2.0),
-                         direction=-1, ds=0.05, ds_max=0.2))
+                         direction=-1, steps=replace(CURVE_STEPS, ds=0.05, ds_max=0.2)))
 
 
 @pytest.mark.parametrize("jacobian", [False, True])
@@ -81,9 +82,9 @@ def test_bogdanov_takens_normal_form(s):
         [x[1], p[0] + p[1] * x[0] + x[0] ** 2 + s * x[0] * x[1]]), 2, ["b1", "b2"], ["x", "y"])
     curve = fold_curve_from_branch(
         system, [-0.6, 0.0], [-1.0, -1.0],
-        ContinuationOptions(parameter="b1", p_min=-2.0, p_max=2.0, ds=0.05),
+        ContinuationOptions(parameter="b1", p_min=-2.0, p_max=2.0, steps=Steps(ds=0.05)),
         FoldCurveOptions(parameters=("b1", "b2"), p_min=(-2.0, -1.5), p_max=(2.0, 1.0),
-                         ds=0.05, ds_max=0.2))
+                         steps=replace(CURVE_STEPS, ds=0.05, ds_max=0.2)))
     assert curve.success, curve.message
     b1, b2 = curve.param("b1"), curve.param("b2")
     X = np.array([pt.x for pt in curve.points])
@@ -112,11 +113,11 @@ def cstr_branch():
     """The branch in Da at B = 8: folds at x2 = 4/3 and 4 (the roots of k x2^2 - x2 + 1,
     k = 3/16, see the next test), a Hopf point between them."""
     return continue_equilibrium(cstr(), [0.0, 0.0], [0.0, 8.0], ContinuationOptions(
-        parameter="Da", p_min=0.0, p_max=0.2, ds=0.01, ds_max=0.05))
+        parameter="Da", p_min=0.0, p_max=0.2, steps=Steps(ds=0.01, ds_max=0.05)))
 
 
 CSTR_CURVE = dict(parameters=("Da", "B"), p_min=(0.0, 0.0), p_max=(1.0, 9.0), direction=-1,
-                  ds=0.05, ds_max=0.5)
+                  steps=replace(CURVE_STEPS, ds=0.05, ds_max=0.5))
 
 
 @pytest.fixture(scope="module")
@@ -192,7 +193,7 @@ def zero_hopf_system() -> FunctionSystem:
 
 def test_zero_hopf_point_on_a_fold_curve():
     opts = FoldCurveOptions(parameters=("a", "c"), p_min=(-2.0, -0.5), p_max=(2.0, 2.0),
-                            ds=0.05, ds_max=0.3)
+                            steps=replace(CURVE_STEPS, ds=0.05, ds_max=0.3))
     curve = continue_fold(zero_hopf_system(), [0.0, 0.0, 0.0], [0.0, 0.0], opts)
     assert curve.success, curve.message
     a, c = curve.param("a"), curve.param("c")
@@ -234,6 +235,7 @@ def test_failed_fold_start_is_reported():
     system = FunctionSystem(lambda x, p: np.array([1.0 + x[0] ** 2 + 0 * p[0] + 0 * p[1]]), 1,
                             ["a", "b"])  # no equilibrium at all
     curve = continue_fold(system, [0.0], [0.0, 0.0],
-                          FoldCurveOptions(parameters=("a", "b"), max_newton_iter=3))
+                          FoldCurveOptions(parameters=("a", "b"),
+                                           steps=replace(CURVE_STEPS, max_newton_iter=3)))
     assert not curve.success and curve.message.startswith("no start point")
     assert curve.points == []

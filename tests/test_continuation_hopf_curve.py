@@ -1,11 +1,13 @@
 """Hopf points continued in two parameters, against closed-form Hopf curves and a
 generalised Hopf (Bautin) point."""
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from continuation import ContinuationOptions, FunctionSystem, continue_equilibrium
+from continuation import (CURVE_STEPS, ContinuationOptions, FunctionSystem, Steps,
+                          continue_equilibrium)
 from continuation.hopf_curve import HopfCurve, HopfCurveOptions, continue_hopf, hopf_start
 
 # Every point solves the defining system to the corrector tolerance (1e-10) with
@@ -23,9 +25,11 @@ def brusselator() -> FunctionSystem:
 def brusselator_curve(**kw):
     system = brusselator()
     branch = continue_equilibrium(system, [2.0, 0.5], [2.0, 1.0],
-                                  ContinuationOptions(parameter="B", p_min=1.0, p_max=8.0, ds=0.05))
+                                  ContinuationOptions(parameter="B", p_min=1.0, p_max=8.0,
+                                                      steps=Steps(ds=0.05)))
     x0, p0, w0 = hopf_start(system, branch, branch.special_of("HB")[0])
-    opts = HopfCurveOptions(parameters=("B", "A"), p_min=(0.0, 0.5), p_max=(20.0, 3.0), ds=0.1, **kw)
+    opts = HopfCurveOptions(parameters=("B", "A"), p_min=(0.0, 0.5), p_max=(20.0, 3.0),
+                            steps=replace(CURVE_STEPS, ds=0.1), **kw)
     return continue_hopf(system, x0, p0, w0, opts)
 
 
@@ -59,7 +63,7 @@ def test_lorenz_hopf_curve_in_r_and_sigma():
     r0 = sigma0 * (sigma0 + b + 3) / (sigma0 - b - 1)
     c = np.sqrt(b * (r0 - 1))
     opts = HopfCurveOptions(parameters=("r", "sigma"), p_min=(0.0, 6.0), p_max=(200.0, 20.0),
-                            ds=0.5, ds_max=5.0)
+                            steps=replace(CURVE_STEPS, ds=0.5, ds_max=5.0))
     curve = continue_hopf(system, [c, c, r0 - 1], [r0 + 0.1, sigma0], np.sqrt(b * (sigma0 + r0)), opts)
     assert curve.success, curve.message
     s, r = curve.param("sigma"), curve.param("r")
@@ -83,7 +87,7 @@ def bautin(s2: float = -1.0) -> FunctionSystem:
 
 def test_generalised_hopf_point_of_the_bautin_normal_form():
     opts = HopfCurveOptions(parameters=("a", "c"), p_min=(-5.0, -1.0), p_max=(5.0, 3.0),
-                            ds=0.1, ds_max=0.3)
+                            steps=replace(CURVE_STEPS, ds=0.1, ds_max=0.3))
     curve = continue_hopf(bautin(), [0.0, 0.0], [0.0, 0.0], 1.0, opts)
     assert curve.success, curve.message
     a, c = curve.param("a"), curve.param("c")
@@ -120,7 +124,8 @@ def test_curve_document_round_trip():
 def test_failed_hopf_start_is_reported():
     system = brusselator()  # no Hopf point anywhere near x = (2, 0.5), omega = 2 at B = 1
     curve = continue_hopf(system, [50.0, -3.0], [2.0, 1.0], 2.0,
-                          HopfCurveOptions(parameters=("B", "A"), max_newton_iter=3))
+                          HopfCurveOptions(parameters=("B", "A"),
+                                           steps=replace(CURVE_STEPS, max_newton_iter=3)))
     assert not curve.success and curve.message.startswith("no start point")
     assert curve.points == []
 
@@ -131,7 +136,7 @@ def test_plot_hopf_curve_styles():
     from continuation import plot_hopf_curve
 
     opts = HopfCurveOptions(parameters=("a", "c"), p_min=(-5.0, -1.0), p_max=(5.0, 3.0),
-                            ds=0.1, ds_max=0.3)
+                            steps=replace(CURVE_STEPS, ds=0.1, ds_max=0.3))
     curve = continue_hopf(bautin(), [0.0, 0.0], [0.0, 0.0], 1.0, opts)
     ax = plot_hopf_curve(curve)
     lines = [ln for ln in ax.get_lines() if len(ln.get_xdata()) > 1]
@@ -150,7 +155,7 @@ def test_hopf_curve_with_a_parameter_in_large_units():
         return np.array([A - (B + 1) * x[0] + x[0] ** 2 * x[1], B * x[0] - x[0] ** 2 * x[1]])
     system = FunctionSystem(f, 2, ["A", "B_small_units"])
     opts = HopfCurveOptions(parameters=("B_small_units", "A"), p_min=(0.0, 0.5),
-                            p_max=(2e5, 3.0), ds=1e3, ds_min=1e-4, ds_max=1e4)
+                            p_max=(2e5, 3.0), steps=replace(CURVE_STEPS, ds=1e3, ds_min=1e-4, ds_max=1e4))
     curve = continue_hopf(system, [2.0, 2.5], [2.0, 5e4], 2.0, opts)
     assert curve.success, curve.message
     A, B = curve.param("A"), 1e-4 * curve.param("B_small_units")
@@ -170,7 +175,7 @@ def test_zero_hopf_point():
         return np.array([mu * x[0] - x[1] - x[0] * r2, x[0] + mu * x[1] - x[1] * r2,
                          (c - 1.0) - x[2] ** 2])
     opts = HopfCurveOptions(parameters=("a", "c"), p_min=(-5.0, 0.0), p_max=(5.0, 2.0),
-                            direction=-1, ds=0.1, ds_max=0.2)
+                            direction=-1, steps=replace(CURVE_STEPS, ds=0.1, ds_max=0.2))
     curve = continue_hopf(FunctionSystem(f, 3, ["a", "c"]), [0, 0, 1.0], [-0.6, 2.0], 1.0, opts)
     assert curve.success, curve.message
     (zh,) = curve.special_of("ZH")
@@ -195,7 +200,7 @@ def test_double_hopf_point():
         return np.array([a * x[0] - x[1] - x[0] * r1, x[0] + a * x[1] - x[1] * r1,
                          m2 * x[2] - 2 * x[3] - x[2] * r2, 2 * x[2] + m2 * x[3] - x[3] * r2])
     opts = HopfCurveOptions(parameters=("a", "c"), p_min=(-1.0, 0.0), p_max=(1.0, 2.0),
-                            ds=0.1, ds_max=0.3)
+                            steps=replace(CURVE_STEPS, ds=0.1, ds_max=0.3))
     curve = continue_hopf(FunctionSystem(f, 4, ["a", "c"]), np.zeros(4), [0.0, 0.0], 1.0, opts)
     assert curve.success, curve.message
     (hh,) = curve.special_of("HH")
@@ -212,7 +217,7 @@ def test_curve_ends_at_a_bogdanov_takens_point():
         b1, b2 = p
         return np.array([x[1], b1 + b2 * x[0] + x[0] ** 2 - x[0] * x[1]])
     opts = HopfCurveOptions(parameters=("b1", "b2"), p_min=(-1.0, -2.0), p_max=(1.0, 1.0),
-                            ds=0.05, ds_max=0.2)
+                            steps=replace(CURVE_STEPS, ds=0.05, ds_max=0.2))
     curve = continue_hopf(FunctionSystem(f, 2, ["b1", "b2"]), [0.0, 0.0], [0.0, -1.0], 1.0, opts)
     assert curve.success and "Bogdanov-Takens" in curve.message
     assert curve.points[0].label == "EP" and curve.points[-1].label == "BT"

@@ -12,7 +12,7 @@ The Jacobian is by finite differences of f (402 evaluations each): the realistic
 import numpy as np
 import pytest
 
-from continuation import ContinuationOptions, FunctionSystem, continue_equilibrium
+from continuation import ContinuationOptions, FunctionSystem, Steps, continue_equilibrium
 
 N = 200
 P_STAR, GAIN, B0 = 1.2345, 0.8, 3.7
@@ -38,7 +38,7 @@ def large_system() -> FunctionSystem:
 
 
 def test_hopf_in_200_dimensions():
-    opts = ContinuationOptions(parameter="p", p_min=0.0, p_max=2.0, ds=0.1, ds_max=0.4)
+    opts = ContinuationOptions(parameter="p", p_min=0.0, p_max=2.0, steps=Steps(ds=0.1, ds_max=0.4))
     branch = continue_equilibrium(large_system(), np.zeros(N), [0.0], opts)
     d = branch.diagnostics
     print(f"\n200-D Hopf: {len(branch.points)} points, {d['nfev']} f evaluations, "

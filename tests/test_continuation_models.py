@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from continuation import ContinuationOptions, FunctionSystem, continue_equilibrium
+from continuation import ContinuationOptions, FunctionSystem, Steps, continue_equilibrium
 
 # Located to ~1e-11 relative in practice (Brent on the critical eigenvalue's real part,
 # corrector tolerance 1e-10); the issue asks for 1e-8.
@@ -33,7 +33,7 @@ def brusselator(analytic: bool) -> FunctionSystem:
 def test_brusselator_hopf(A, analytic):
     """Equilibrium (A, B/A); Hopf where trace = B - 1 - A^2 = 0, with omega^2 = det = A^2."""
     B_hopf = 1.0 + A ** 2
-    opts = ContinuationOptions(parameter="B", p_min=0.5, p_max=B_hopf + 3.0, ds=0.05)
+    opts = ContinuationOptions(parameter="B", p_min=0.5, p_max=B_hopf + 3.0, steps=Steps(ds=0.05))
     branch = continue_equilibrium(brusselator(analytic), [A, 0.5 / A], [A, 0.5], opts)
     assert branch.success, branch.message
     assert branch.fixed == {"A": A}
@@ -65,7 +65,8 @@ def test_lorenz_subcritical_hopf(sigma, b):
     r_hopf = sigma * (sigma + b + 3) / (sigma - b - 1)
     r0 = 2.0
     c = np.sqrt(b * (r0 - 1))
-    opts = ContinuationOptions(parameter="r", p_min=r0, p_max=r_hopf + 5, ds=0.1, ds_max=2.0)
+    opts = ContinuationOptions(parameter="r", p_min=r0, p_max=r_hopf + 5,
+                               steps=Steps(ds=0.1, ds_max=2.0))
     branch = continue_equilibrium(lorenz(sigma, b), [c, c, r0 - 1], [r0], opts)
     assert branch.success, branch.message
     (hb,) = branch.special_of("HB")
@@ -89,7 +90,7 @@ def test_lorenz_lyapunov_coefficient_against_exact_derivatives():
     sigma, b = 10.0, 8.0 / 3.0
     r_hopf = sigma * (sigma + b + 3) / (sigma - b - 1)
     c = np.sqrt(b)
-    opts = ContinuationOptions(parameter="r", p_min=2.0, p_max=30.0, ds=0.1, ds_max=2.0)
+    opts = ContinuationOptions(parameter="r", p_min=2.0, p_max=30.0, steps=Steps(ds=0.1, ds_max=2.0))
     (hb,) = continue_equilibrium(lorenz(sigma, b), [c, c, 1.0], [2.0], opts).special_of("HB")
     x, w = hb.x, hb.omega
     A = np.array([[-sigma, sigma, 0.0], [hb.p - x[2], -1.0, -x[0]], [x[1], x[0], -b]])

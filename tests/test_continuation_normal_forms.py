@@ -11,7 +11,7 @@ l1 scales with |q|^2, only its sign is invariant.)
 import numpy as np
 import pytest
 
-from continuation import ContinuationOptions, FunctionSystem, continue_equilibrium
+from continuation import ContinuationOptions, FunctionSystem, Steps, continue_equilibrium
 
 # Special points are located by Brent's method to |ds| ~ 1e-12; the parameter is then
 # limited by the corrector tolerance (1e-10) and by finite-difference Jacobians (~1e-10).
@@ -30,7 +30,7 @@ def hopf_normal_form(s: float) -> FunctionSystem:
 
 @pytest.mark.parametrize("s, verdict", [(-1.0, "supercritical"), (1.0, "subcritical")])
 def test_hopf_normal_form(s, verdict):
-    opts = ContinuationOptions(parameter="mu", p_min=-1.0, p_max=1.0, ds=0.1, ds_max=0.3)
+    opts = ContinuationOptions(parameter="mu", p_min=-1.0, p_max=1.0, steps=Steps(ds=0.1, ds_max=0.3))
     branch = continue_equilibrium(hopf_normal_form(s), [0.0, 0.0], [-1.0], opts)
     assert branch.success, branch.message
     (hb,) = branch.special_of("HB")
@@ -72,7 +72,7 @@ def test_hopf_coefficient_with_quadratic_terms_in_three_dimensions(s):
         dx3 = g3 + b * (dx1 * x[1] + x[0] * dx2)
         return np.array([dx1, dx2, dx3])
 
-    opts = ContinuationOptions(parameter=0, p_min=-0.5, p_max=0.5, ds=0.1)
+    opts = ContinuationOptions(parameter=0, p_min=-0.5, p_max=0.5, steps=Steps(ds=0.1))
     branch = continue_equilibrium(FunctionSystem(f, 3, ["mu"]), np.zeros(3), [-0.5], opts)
     (hb,) = branch.special_of("HB")
     expected = 2.0 * (s + k * m / lam)
@@ -84,7 +84,8 @@ def test_hopf_coefficient_with_quadratic_terms_in_three_dimensions(s):
 def test_fold_normal_form_turns():
     """x' = p - x^2: x = +sqrt(p) (stable) and -sqrt(p) (unstable) meet at the fold p = 0."""
     system = FunctionSystem(lambda x, p: np.array([p[0] - x[0] ** 2]), 1, ["p"], ["x"])
-    opts = ContinuationOptions(parameter="p", p_min=-1.0, p_max=1.0, direction=-1, ds=0.05)
+    opts = ContinuationOptions(parameter="p", p_min=-1.0, p_max=1.0, direction=-1,
+                               steps=Steps(ds=0.05))
     branch = continue_equilibrium(system, [1.0], [1.0], opts)
     assert branch.success, branch.message
     (lp,) = branch.special_of("LP")
@@ -106,7 +107,7 @@ def test_fold_normal_form_turns():
 def test_pitchfork_branch_point():
     """x' = p x - x^3: the trivial branch x = 0 meets x^2 = p at the branch point p = 0."""
     system = FunctionSystem(lambda x, p: np.array([p[0] * x[0] - x[0] ** 3]), 1, ["p"])
-    opts = ContinuationOptions(parameter="p", p_min=-1.0, p_max=1.0, ds=0.1)
+    opts = ContinuationOptions(parameter="p", p_min=-1.0, p_max=1.0, steps=Steps(ds=0.1))
     branch = continue_equilibrium(system, [0.0], [-1.0], opts)
     (bp,) = branch.special_of("BP")
     assert abs(bp.p) < P_TOL
@@ -121,7 +122,7 @@ def test_hopf_exactly_on_a_branch_point_is_found_once():
         return np.array([[p[0], -1.0], [1.0, p[0]]])  # at x = 0, where the branch lies
     base = hopf_normal_form(-1.0)
     system = FunctionSystem(base.f, 2, ["mu"], jac_x=jac_x)
-    opts = ContinuationOptions(parameter="mu", p_min=-1.0, p_max=1.0, ds=0.25, ds_max=0.25)
+    opts = ContinuationOptions(parameter="mu", p_min=-1.0, p_max=1.0, steps=Steps(ds=0.25, ds_max=0.25))
     branch = continue_equilibrium(system, [0.0, 0.0], [-1.0], opts)
     assert 0.0 in branch.p  # the situation this test is about
     (hb,) = branch.special_of("HB")
@@ -145,7 +146,7 @@ def test_hopf_coefficient_of_a_non_polynomial_system():
         dphi = a * np.sin(xi1) + b * (np.exp(xi1) - 1)
         return np.array([g1, g2 + dphi * g1])
 
-    opts = ContinuationOptions(parameter="mu", p_min=-0.5, p_max=0.5, ds=0.1)
+    opts = ContinuationOptions(parameter="mu", p_min=-0.5, p_max=0.5, steps=Steps(ds=0.1))
     (hb,) = continue_equilibrium(FunctionSystem(f, 2, ["mu"]), [0.0, 0.0], [-0.5], opts).special_of("HB")
     assert abs(hb.p) < P_TOL
     assert hb.omega == pytest.approx(1.0, rel=NF_TOL)
@@ -159,7 +160,7 @@ def test_two_hopf_points_stable_unstable_stable():
         mu, r2 = (p[0] - 1.0) * (3.0 - p[0]), x[0] ** 2 + x[1] ** 2
         return np.array([mu * x[0] - 2 * x[1] - x[0] * r2, 2 * x[0] + mu * x[1] - x[1] * r2])
 
-    opts = ContinuationOptions(parameter="p", p_min=0.0, p_max=4.0, ds=0.1)
+    opts = ContinuationOptions(parameter="p", p_min=0.0, p_max=4.0, steps=Steps(ds=0.1))
     branch = continue_equilibrium(FunctionSystem(f, 2, ["p"]), [0.0, 0.0], [0.0], opts)
     hbs = branch.special_of("HB")
     assert [round(hb.p, 9) for hb in hbs] == [1.0, 3.0]

@@ -7,10 +7,12 @@ The equilibrium is psi = psi' = Fy = 0; Routh-Hurwitz on the linearisation gives
 boundary c Iz V^2 + (c^2 sigma - Iz Cfa e (sigma - e)) V + c sigma (Cfa e^2 + k sigma) = 0
 with omega^2 = (c V + Cfa e^2 + k sigma) / (Iz sigma) on it.
 """
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
-from continuation import (ContinuationOptions, FunctionSystem, HopfCurveOptions,
+from continuation import (CURVE_STEPS, ContinuationOptions, FunctionSystem, HopfCurveOptions, Steps,
                           continue_equilibrium, continue_hopf, hopf_start)
 
 IZ, K, E, CFA, SIGMA, C3 = 1.0, 2000.0, 0.1, 2e4, 0.3, 50.0
@@ -38,7 +40,7 @@ def test_two_critical_speeds():
     c = 7.0
     v1, v2 = sorted(np.roots([c * IZ, c ** 2 * SIGMA - IZ * CFA * E * (SIGMA - E),
                               c * SIGMA * (CFA * E ** 2 + K * SIGMA)]).real)
-    opts = ContinuationOptions(parameter="V", p_min=1.0, p_max=80.0, ds=1.0, ds_max=4.0)
+    opts = ContinuationOptions(parameter="V", p_min=1.0, p_max=80.0, steps=Steps(ds=1.0, ds_max=4.0))
     branch = continue_equilibrium(trailing_wheel(), np.zeros(3), [1.0, c], opts)
     assert branch.success, branch.message
     hb1, hb2 = branch.special_of("HB")
@@ -59,10 +61,10 @@ def test_stability_boundary_in_speed_and_damping():
     system = trailing_wheel()
     branch = continue_equilibrium(system, np.zeros(3), [1.0, 7.0],
                                   ContinuationOptions(parameter="V", p_min=1.0, p_max=80.0,
-                                                      ds=1.0, ds_max=4.0))
+                                                      steps=Steps(ds=1.0, ds_max=4.0)))
     x0, p0, w0 = hopf_start(system, branch, branch.special_of("HB")[0])
     opts = HopfCurveOptions(parameters=("V", "c"), p_min=(0.5, 1.0), p_max=(80.0, 100.0),
-                            ds=0.5, ds_max=2.0)
+                            steps=replace(CURVE_STEPS, ds=0.5, ds_max=2.0))
     curve = continue_hopf(system, x0, p0, w0, opts)
     assert curve.success, curve.message
     V, c = curve.param("V"), curve.param("c")

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
 
-from harness.embedded import embedded_fmus
+from harness.fmi.embedded import embedded_fmus
 
 STATES = ["psi", "psi_dot", "Fy"]
 

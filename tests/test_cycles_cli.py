@@ -20,7 +20,7 @@ import pytest
 from continuation.normal_form import first_lyapunov, hopf_eigenvectors
 from continuation.system import ExtendedSystem, FunctionSystem
 from harness.cli import main
-from harness.isolation import open_system
+from harness.fmi.isolation import open_system
 from harness.timedomain import IntegratorOptions, simulate
 
 C3 = {"c3": 1.0}

@@ -1,4 +1,4 @@
-"""The FMU call path: f and the Jacobians through the compiled loops of harness.fastcall
+"""The FMU call path: f and the Jacobians through the compiled loops of harness.fmi.fastcall
 against the same through Python, finite differences with column groups against one state at a
 time, on BrusselatorChain.fmu (tests/fixtures/brusselator_chain: 80 states, no directional
 derivatives, its dependencies declared) and on FMUs with directional derivatives or faults.
@@ -17,16 +17,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fixtures.brusselator_chain import CELLS, DU, DV, HOPF_B, A, brusselator_chain_fmu, dependencies
+from fixtures.faulty_fmu import faulty_fmu
 
 from continuation import Branch, continue_equilibrium
-from fixtures.brusselator_chain import A, CELLS, DU, DV, HOPF_B, brusselator_chain_fmu, dependencies
-from fixtures.faulty_fmu import faulty_fmu
-from harness import fastcall
 from harness.analysis import BranchRequest, continuation_options, measure_noise
 from harness.errors import FmiCallError, NonFiniteError
-from harness.fmu import FmuModel
+from harness.fmi import fastcall
+from harness.fmi.fmu import FmuModel
+from harness.fmi.system import FmuSystem, JacobianOptions
 from harness.settle import settle
-from harness.system import FmuSystem, JacobianOptions
 
 CACHE = Path(__file__).parent / ".cache"
 EPS = np.finfo(float).eps

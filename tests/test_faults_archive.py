@@ -28,11 +28,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.configuration import set_hypothesis_home_dir
 
-from harness import archive
-from harness.embedded import embedded_fmu
-from harness.errors import (FmuError, ModelDescriptionError, NotAnFmuError, UnsafeArchiveError)
-from harness.fmu import FmuModel
-from harness.system import FmuSystem
+from harness.errors import FmuError, ModelDescriptionError, NotAnFmuError, UnsafeArchiveError
+from harness.fmi import archive
+from harness.fmi.embedded import embedded_fmu
+from harness.fmi.fmu import FmuModel
+from harness.fmi.system import FmuSystem
 
 VALID = embedded_fmu("TrailingWheel").read_bytes()
 with zipfile.ZipFile(io.BytesIO(VALID)) as _zf:

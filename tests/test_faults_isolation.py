@@ -15,17 +15,18 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from continuation import ContinuationOptions, continue_equilibrium
 from fixtures.faulty_fmu import faulty_fmu
-from harness import archive, errors
+
+from continuation import ContinuationOptions, Steps, continue_equilibrium
+from harness import errors
 from harness.analysis import BranchRequest, run_sweep
-from harness.errors import (FmiCallError, FmuCrashError, FmuError, FmuTimeoutError,
-                            NonFiniteError, UnknownVariableError)
-from harness.fmu import FmuModel
-from harness.isolation import IsolatedFmuSystem, IsolationOptions, open_system, should_isolate
+from harness.errors import (FmiCallError, FmuCrashError, FmuError, FmuTimeoutError, NonFiniteError,
+                            UnknownVariableError)
+from harness.fmi import archive
+from harness.fmi.fmu import FmuModel
+from harness.fmi.isolation import IsolatedFmuSystem, IsolationOptions, open_system, should_isolate
+from harness.fmi.system import FmuSystem
 from harness.settle import SettleOptions, settle
-from harness.system import FmuSystem
 from harness.verify import VerifyOptions, VerifyRequest, run_verify
 
 CACHE = Path(__file__).parent / ".cache"
@@ -218,8 +219,8 @@ def test_isolated_trailing_wheel_computes_exactly_what_the_in_process_one_does(t
         eq_local, eq_isolated = settle(local, [3.0], short), settle(isolated, [3.0], short)
         assert eq_isolated.success and eq_isolated.t_settle > 0.0
         np.testing.assert_array_equal(eq_isolated.x, eq_local.x)
-        options = ContinuationOptions(parameter="V", p_min=1.0, p_max=12.0, ds=0.5, ds_max=1.0,
-                                      max_points=60)
+        options = ContinuationOptions(parameter="V", p_min=1.0, p_max=12.0,
+                                      steps=Steps(ds=0.5, ds_max=1.0, max_points=60))
         b_local = continue_equilibrium(local, eq_local.x, [3.0], options)
         b_isolated = continue_equilibrium(isolated, eq_isolated.x, [3.0], options)
         np.testing.assert_array_equal(b_isolated.p, b_local.p)

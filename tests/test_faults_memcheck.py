@@ -32,13 +32,13 @@ from typing import Mapping, Sequence
 import fmpy
 import numpy as np
 import pytest
-
 from fixtures.faulty_fmu import faulty_fmu
-from harness import archive
-from harness.embedded import embedded_fmu
-from harness.fmu import FmuModel
+
+from harness.fmi import archive
+from harness.fmi.embedded import embedded_fmu
+from harness.fmi.fmu import FmuModel
+from harness.fmi.system import FmuSystem
 from harness.settle import settle
-from harness.system import FmuSystem
 
 ROOT = Path(__file__).resolve().parents[1]
 DRIVER = Path(__file__).parent / "fixtures" / "memcheck" / "jacobian_driver.c"

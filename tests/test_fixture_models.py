@@ -11,8 +11,8 @@ import pytest
 
 from harness.cosim import CoSimulation
 from harness.errors import FmuError
-from harness.fmu import FmuModel
-from harness.system import FmuSystem
+from harness.fmi.fmu import FmuModel
+from harness.fmi.system import FmuSystem
 
 Array = np.ndarray
 # Python and the FMU evaluate the same formulas in double precision, perhaps in another order

@@ -12,7 +12,7 @@ import fmpy
 import pytest
 from fmpy.validation import validate_fmu
 
-from harness.embedded import embedded_fmus
+from harness.fmi.embedded import embedded_fmus
 
 FMUS = embedded_fmus()
 # The 25 common, 10 Model Exchange and 9 Co-Simulation functions of FMI 2.0: every FMU has

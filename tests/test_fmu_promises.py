@@ -27,16 +27,16 @@ from pathlib import Path
 import fmpy
 import numpy as np
 import pytest
+from fixtures.thrower_fmu import SCENARIOS, thrower_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Model
 
-from fixtures.thrower_fmu import SCENARIOS, thrower_fmu
 from harness.cosim import CoSimulation
-from harness.embedded import embedded_fmu, embedded_fmus
 from harness.errors import FmiCallError
-from harness.fmu import FmuModel
+from harness.fmi.embedded import embedded_fmu, embedded_fmus
+from harness.fmi.fmu import FmuModel
+from harness.fmi.system import FmuSystem
 from harness.settle import SettleOptions, settle
-from harness.system import FmuSystem
 from harness.timedomain import IntegratorOptions, simulate
 
 TESTS = Path(__file__).parent
@@ -230,8 +230,10 @@ def callbacks(log: list[str]):
     """FMI callbacks collecting the FMU's messages in `log` (kept alive for the session: the
     proxy's target may be called after the instance is gone)."""
     from ctypes import byref
-    from fmpy.fmi2 import (addLoggerProxy, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                           fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free)
+
+    from fmpy.fmi2 import (addLoggerProxy, calloc, fmi2CallbackAllocateMemoryTYPE,
+                           fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
+                           fmi2CallbackLoggerTYPE, free)
     logger = fmi2CallbackLoggerTYPE(lambda env, name, status, category, message: log.append(message.decode()))
     cb = fmi2CallbackFunctions(logger=logger, allocateMemory=fmi2CallbackAllocateMemoryTYPE(calloc),
                                freeMemory=fmi2CallbackFreeMemoryTYPE(free))

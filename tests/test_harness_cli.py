@@ -3,7 +3,9 @@ import json
 
 import pytest
 
-from harness.cli import COMMANDS, main, parse_assignment
+from harness.cli import main
+from harness.cli.arguments import parse_assignment
+from harness.cli.fmu_commands import COMMANDS
 
 
 def test_commands_registry():

@@ -10,24 +10,13 @@ import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 
-from harness.errors import (
-    BindingError,
-    FmiCallError,
-    FmuError,
-    FmuFileNotFoundError,
-    NoBinaryError,
-    NonFiniteError,
-    NotAnFmuError,
-    NotModelExchangeError,
-    NotSettableError,
-    SettleError,
-    UnknownVariableError,
-    UnsafeArchiveError,
-    UnsupportedFmiVersionError,
-)
-from harness.fmu import FmuModel, Mode
+from harness.errors import (BindingError, FmiCallError, FmuError, FmuFileNotFoundError,
+                            NoBinaryError, NonFiniteError, NotAnFmuError, NotModelExchangeError,
+                            NotSettableError, SettleError, UnknownVariableError, UnsafeArchiveError,
+                            UnsupportedFmiVersionError)
+from harness.fmi.fmu import FmuModel, Mode
+from harness.fmi.system import FmuSystem, JacobianOptions
 from harness.settle import SettleOptions, settle
-from harness.system import FmuSystem, JacobianOptions
 
 BINARY = "binaries/linux64/TrailingWheel.so"
 

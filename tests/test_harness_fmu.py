@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from harness.errors import FmiCallError, SlowBindingWarning
-from harness.fmu import FmuModel, Mode
-from harness.system import FmuSystem, JacobianOptions
+from harness.fmi.fmu import FmuModel, Mode
+from harness.fmi.system import FmuSystem, JacobianOptions
 
 # Points away from the equilibrium, so that every term of the equations matters.
 POINTS = [np.array([0.01, 0.2, 30.0]), np.array([-0.3, -1.5, -800.0]), np.array([0.7, 3.0, 5e3])]

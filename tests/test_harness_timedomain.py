@@ -3,9 +3,9 @@ speeds and characteristic roots, and the damped oscillator inside Mass_Damper.""
 import numpy as np
 import pytest
 
-from harness.fmu import FmuModel
+from harness.fmi.fmu import FmuModel
+from harness.fmi.system import FmuSystem
 from harness.settle import SettleOptions, settle
-from harness.system import FmuSystem
 from harness.timedomain import ClassifyOptions, IntegratorOptions, classify, envelope_rate, simulate
 
 

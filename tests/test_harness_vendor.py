@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 from harness.errors import FmuValidationWarning
-from harness.fmu import FmuModel
+from harness.fmi.fmu import FmuModel
+from harness.fmi.system import FmuSystem
 from harness.settle import settle
-from harness.system import FmuSystem
 
 # Forward differences with h = sqrt(eps) * max(|x|, nominal) on these linear models have no
 # truncation error; the rounding error eps |f| / h is ~1e-8 relative at worst, much less at

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from continuation import (ContinuationOptions, HopfCurveOptions, continue_equilibrium,
+from continuation import (ContinuationOptions, HopfCurveOptions, Steps, continue_equilibrium,
                           continue_hopf, hopf_start)
 from harness import FmuModel, FmuSystem
 
@@ -32,12 +32,12 @@ def test_hopf_curve_in_speed_and_stiffness(trailing_wheel_fmu: Path) -> None:
         system = FmuSystem(model, parameters=["V", "k"])
         branch = continue_equilibrium(system, np.zeros(3), [1.0, 2000.0],
                                       ContinuationOptions(parameter="V", p_min=1.0, p_max=80.0,
-                                                          ds=1.0, ds_max=4.0))
+                                                          steps=Steps(ds=1.0, ds_max=4.0)))
         hopf = branch.special_of("HB")[0]
         curve = continue_hopf(system, *hopf_start(system, branch, hopf),
                               HopfCurveOptions(parameters=("V", "k"), p_min=(0.5, 500.0),
-                                               p_max=(80.0, 1.0e4), ds=20.0, ds_max=200.0,
-                                               max_points=400))
+                                               p_max=(80.0, 1.0e4),
+                                               steps=Steps(ds=20.0, ds_max=200.0, max_points=400)))
     v, k = curve.param("V"), curve.param("k")
     assert curve.success, curve.message
     assert len(v) >= 20

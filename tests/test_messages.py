@@ -14,13 +14,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from fixtures.faulty_fmu import faulty_fmu
+
 from harness import cli
-from harness.bindings import resolve_bindings
+from harness.cli import fmu_commands
 from harness.errors import BindingError, FmiCallError, NotSettableError, SlowBindingWarning
-from harness.fmu import FmuModel
-from harness.isolation import IsolatedFmuSystem
+from harness.fmi.bindings import resolve_bindings
+from harness.fmi.fmu import FmuModel
+from harness.fmi.isolation import IsolatedFmuSystem
 from harness.parallel import run_tasks
 from harness.timedomain import integrate
 
@@ -88,7 +89,7 @@ def test_verbose_shows_fmubif_debug_lines_and_not_other_libraries(vendor_fmus, c
                 logging.getLogger(name).debug("a debug line of %s", name)
             super().__init__(*args, **kwargs)
 
-    monkeypatch.setattr(cli, "FmuModel", Chatty)
+    monkeypatch.setattr(fmu_commands, "FmuModel", Chatty)
     assert cli.main(["-v", "info", str(vendor_fmus["Mass_Damper"])]) == 0
     err = capsys.readouterr().err
     assert "DEBUG harness.fmu.Mass_Damper: [logFmi2Call]" in err  # the FMU's own log, with -v

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 from harness.analysis import BranchRequest, run_branch
-from harness.fmu import FmuModel
+from harness.fmi.fmu import FmuModel
+from harness.fmi.system import FmuSystem
 from harness.settle import SettleOptions, settle
-from harness.system import FmuSystem
 
 PAPER_HOPF_SPEEDS = (5.8, 75.0)  # m/s, Fig. 6
 TOLERANCE = 0.10                  # relative, the bound

@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Model, addLoggerProxy, calloc, fmi2CallbackAllocateMemoryTYPE,
-                       fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free)
+                       fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE,
+                       free)
 from fmpy.validation import validate_fmu
-
 
 _KEEP_ALIVE: list = []
 
@@ -241,8 +241,8 @@ def test_harness_settle_finds_equilibrium(gear_fmu):
     touchdown simulated from the disturbance would cost ~20 s per simulated second (the
     structural modes ring at 30-60 Hz with 1.5-3.5 % damping), so the disturbed case skips it."""
     settle_module = pytest.importorskip("harness.settle")
-    from harness.fmu import FmuModel
-    from harness.system import FmuSystem
+    from harness.fmi.fmu import FmuModel
+    from harness.fmi.system import FmuSystem
 
     with FmuModel(gear_fmu) as model:
         system = FmuSystem(model, ["V", "Fz"])
@@ -356,10 +356,10 @@ def test_newton_alone_finds_the_touchdown_equilibrium_of_every_branch_start(gear
     1e-9 of its nominal, though the load moves the gear by 0.4-1.7 nominals. Measured: gaps
     4.6e-13 (5 kN, 19 Newton iterations; touchdown 2.2 s simulated) and 1.1e-12 (40 kN, 9;
     2.3 s), the Newton's own precision."""
-    from harness.fmu import FmuModel
+    from harness.fmi.fmu import FmuModel
+    from harness.fmi.system import FmuSystem
     from harness.settle import SettleOptions, settle
     from harness.study import PLANS
-    from harness.system import FmuSystem
 
     plan = PLANS["NoseGear"]
     assert plan.settle.t_max == 0.0

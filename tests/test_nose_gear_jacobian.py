@@ -22,10 +22,10 @@ from __future__ import annotations
 import numpy as np
 
 from harness.analysis import warm_start_spread
-from harness.embedded import embedded_fmu
-from harness.fmu import FmuModel
+from harness.fmi.embedded import embedded_fmu
+from harness.fmi.fmu import FmuModel
+from harness.fmi.system import FmuSystem, JacobianOptions
 from harness.settle import SettleOptions, settle
-from harness.system import FmuSystem, JacobianOptions
 
 EPS = np.finfo(float).eps
 

@@ -22,9 +22,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from harness.embedded import embedded_fmu
 from test_nose_gear_fmu import Gear
+
+from harness.fmi.embedded import embedded_fmu
 
 OUTPUTS = ["out_steering_angle", "out_piston_yaw", "out_strut_bending", "out_strut_bending_fore_aft", "out_stroke"]
 KINDS = {"torsion": 1, "lateral bending": 2, "fore-aft bending": 3}

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from harness.errors import FmiCallError
-from harness.fmu import FmuModel
+from harness.fmi.fmu import FmuModel
 
 
 @pytest.fixture

@@ -9,10 +9,12 @@ period 2 pi; its nontrivial Floquet exponent is the radial linearisation
 d/dr [r (beta1 + beta2 r^2 - r^4)] = 2 rho (beta2 - 2 rho), so the multiplier is
 exp(4 pi rho (beta2 - 2 rho)): unstable on the inner cycles, 1 at the LPC, stable beyond.
 """
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
-from continuation.periodic import CycleOptions, continue_cycles
+from continuation import CYCLE_STEPS, CycleOptions, continue_cycles
 from continuation.system import FunctionSystem
 
 # Closed-form values are reproduced to ~1e-14 (LPC parameter) and ~4e-11 (amplitude) with
@@ -34,8 +36,9 @@ def bautin() -> FunctionSystem:
 @pytest.fixture(scope="module", params=[1.0, 0.6])
 def case(request):
     beta2 = request.param
-    opts = CycleOptions(parameter="beta1", p_min=-1.0, p_max=0.2, ds=0.02, ds_max=0.1,
-                        ntst=20, ncol=4, max_points=80)
+    opts = CycleOptions(parameter="beta1", p_min=-1.0, p_max=0.2,
+                        steps=replace(CYCLE_STEPS, ds=0.02, ds_max=0.1, max_points=80),
+                        ntst=20, ncol=4)
     branch = continue_cycles(bautin(), np.zeros(2), np.array([0.0, beta2]), 1.0, opts)
     assert branch.success, branch.message
     return beta2, branch
@@ -87,9 +90,10 @@ def test_chord_corrector_finds_the_same_lpc_with_fewer_jacobians():
     beta2 = 1.0
     results = {}
     for chord, target in ((False, 4), (True, 8)):
-        opts = CycleOptions(parameter="beta1", p_min=-1.0, p_max=0.2, ds=0.02, ds_max=0.1,
-                            ntst=20, ncol=4, max_points=80, chord=chord,
-                            newton_target_iter=target)
+        opts = CycleOptions(parameter="beta1", p_min=-1.0, p_max=0.2,
+                            steps=replace(CYCLE_STEPS, ds=0.02, ds_max=0.1, max_points=80,
+                                          newton_target_iter=target),
+                            ntst=20, ncol=4, chord=chord)
         branch = continue_cycles(bautin(), np.zeros(2), np.array([0.0, beta2]), 1.0, opts)
         assert branch.success, branch.message
         (lpc,) = branch.special_of("LPC")

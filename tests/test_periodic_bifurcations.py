@@ -13,10 +13,12 @@ Both have the unit circle r = 1, z = 0 of (x, y, z) as a cycle of period 2 pi fo
 In Cartesian form x' = w1' cos theta - y, y' = w1' sin theta + x, z' = w2'. No jac_x:
 the finite-difference Jacobian is used. The families start from the exact circle.
 """
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
-from continuation.periodic import CycleOptions, continue_cycles_from_orbit
+from continuation import CYCLE_STEPS, CycleOptions, continue_cycles_from_orbit
 from continuation.system import FunctionSystem
 
 B = 0.3
@@ -50,8 +52,8 @@ def pd_system() -> FunctionSystem:
 def circle_family(system: FunctionSystem):
     theta = np.linspace(0.0, 2 * np.pi, 101)
     orbit = np.column_stack([np.cos(theta), np.sin(theta), np.zeros_like(theta)])
-    opts = CycleOptions(parameter="a", p_min=-0.1, p_max=0.1, ds=0.03, ds_max=0.05,
-                        ntst=20, ncol=4)
+    opts = CycleOptions(parameter="a", p_min=-0.1, p_max=0.1,
+                        steps=replace(CYCLE_STEPS, ds=0.03, ds_max=0.05), ntst=20, ncol=4)
     branch = continue_cycles_from_orbit(system, theta, orbit, np.array([-0.1]), opts)
     assert branch.success, branch.message
     return branch

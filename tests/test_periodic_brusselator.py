@@ -5,11 +5,13 @@ A^2, so a Hopf point at B_H = 1 + A^2 with omega = A and d Re(lambda)/dB = 1/2 t
 cycles born there (supercritical, for every A > 0) have period 2 pi / A + O(B - B_H) and,
 to leading order, the amplitude of the normal form: 2 |q_i| sqrt(-(1/2)(B - B_H) / (A l1)).
 """
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
+from continuation import CYCLE_STEPS, CycleOptions, continue_cycles
 from continuation.normal_form import first_lyapunov, hopf_eigenvectors
-from continuation.periodic import CycleOptions, continue_cycles
 from continuation.system import ExtendedSystem, FunctionSystem
 
 A = 2.0
@@ -27,7 +29,8 @@ def brusselator() -> FunctionSystem:
 
 @pytest.fixture(scope="module")
 def branch():
-    opts = CycleOptions(parameter="B", p_max=B_H + 0.5, ds=0.01, ds_max=0.1, ntst=20, ncol=4)
+    opts = CycleOptions(parameter="B", p_max=B_H + 0.5,
+                        steps=replace(CYCLE_STEPS, ds=0.01, ds_max=0.1), ntst=20, ncol=4)
     b = continue_cycles(brusselator(), X_H, np.array([A, B_H]), A, opts)
     assert b.success, b.message
     return b
@@ -76,13 +79,15 @@ def test_amplitude_near_onset_matches_the_normal_form(branch):
 
 def test_start_from_the_hopf_point_located_by_equilibrium_continuation():
     """The workflow: equilibrium branch -> HB special point -> its cycle family."""
-    from continuation import ContinuationOptions, continue_equilibrium
+    from continuation import ContinuationOptions, Steps, continue_equilibrium
 
     system = brusselator()
     eq = continue_equilibrium(system, [A, 1.0 / A], [A, 1.0],
-                              ContinuationOptions(parameter="B", p_min=1.0, p_max=6.0, ds=0.1))
+                              ContinuationOptions(parameter="B", p_min=1.0, p_max=6.0,
+                                                  steps=Steps(ds=0.1)))
     (hb,) = eq.special_of("HB")
-    opts = CycleOptions(parameter="B", p_max=B_H + 0.05, ds=0.01, ds_max=0.02, ntst=20, ncol=4)
+    opts = CycleOptions(parameter="B", p_max=B_H + 0.05,
+                        steps=replace(CYCLE_STEPS, ds=0.01, ds_max=0.02), ntst=20, ncol=4)
     cycles = continue_cycles(system, hb.x, np.array([A, hb.p]), hb.omega, opts)
     assert cycles.success, cycles.message
     assert cycles.points[0].p == hb.p

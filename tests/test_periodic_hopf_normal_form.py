@@ -13,12 +13,13 @@ onset is x = x* + 2 Re(z q) with |z|^2 = -sigma' mu / (omega l1), sigma' = d Re(
 the amplitude of state i is 2 |q_i| sqrt(-sigma' mu / (omega l1)).
 """
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
+from continuation import CYCLE_STEPS, CycleBranch, CycleOptions, continue_cycles, resume_cycles
 from continuation.normal_form import first_lyapunov, hopf_eigenvectors
-from continuation.periodic import CycleBranch, CycleOptions, continue_cycles, resume_cycles
 from continuation.system import ExtendedSystem, FunctionSystem
 
 # The circle is a trigonometric polynomial, which degree-4 collocation on 20 intervals
@@ -41,7 +42,7 @@ def hopf_normal_form(s: float) -> FunctionSystem:
 
 def family(s: float, bound: float):
     opts = CycleOptions(parameter="mu", p_min=min(bound, 0.0), p_max=max(bound, 0.0),
-                        ds=0.02, ds_max=0.05, ntst=20, ncol=4)
+                        steps=replace(CYCLE_STEPS, ds=0.02, ds_max=0.05), ntst=20, ncol=4)
     branch = continue_cycles(hopf_normal_form(s), np.zeros(2), np.array([0.0]), 1.0, opts)
     assert branch.success, branch.message
     return branch
@@ -132,7 +133,8 @@ def test_hidden_normal_form_in_three_dimensions():
         dx2 = g2 + 2 * a * xi1 * g1
         return np.array([g1, dx2, g3 + b * (g1 * x[1] + x[0] * dx2)])
 
-    opts = CycleOptions(parameter="mu", p_min=-1.0, p_max=0.02, ds=0.004, ds_max=0.01,
+    opts = CycleOptions(parameter="mu", p_min=-1.0, p_max=0.02,
+                        steps=replace(CYCLE_STEPS, ds=0.004, ds_max=0.01),
                         ntst=20, ncol=4, amplitude0=1e-3)
     branch = continue_cycles(FunctionSystem(f, 3, ["mu"]), np.zeros(3), np.array([0.0]),
                              1.0, opts)
@@ -159,9 +161,10 @@ def between_two_hopf_points(unit: float = 1.0, stiff: float = 0.0) -> FunctionSy
     return FunctionSystem(f, 3 if stiff else 2, ["mu"], ["x", "y", "z"][:3 if stiff else 2])
 
 
-def hopf_to_hopf(system: FunctionSystem, **options):
-    opts = CycleOptions(**{"parameter": "mu", "p_min": -0.5, "p_max": 1.5, "ds": 0.02,
-                           "ds_max": 0.1, "ntst": 20, "ncol": 4, **options})
+def hopf_to_hopf(system: FunctionSystem, max_points: int = CYCLE_STEPS.max_points, **options):
+    steps = replace(CYCLE_STEPS, ds=0.02, ds_max=0.1, max_points=max_points)
+    opts = CycleOptions(**{"parameter": "mu", "p_min": -0.5, "p_max": 1.5, "steps": steps,
+                           "ntst": 20, "ncol": 4, **options})
     return continue_cycles(system, np.zeros(system.n), np.array([0.0]), 1.0, opts)
 
 
@@ -238,8 +241,9 @@ def test_resume_from_the_checkpoint_is_the_uninterrupted_run():
     assert part.checkpoint is not None and part.points[-1].label == "UZ"
     seen = []
     resumed = resume_cycles(system, CycleBranch.from_dict(json.loads(json.dumps(part.to_dict()))),
-                            CycleOptions(parameter="mu", p_min=-0.5, p_max=1.5, ds=0.02,
-                                         ds_max=0.1, ntst=20, ncol=4),
+                            CycleOptions(parameter="mu", p_min=-0.5, p_max=1.5,
+                                         steps=replace(CYCLE_STEPS, ds=0.02, ds_max=0.1),
+                                         ntst=20, ncol=4),
                             on_point=lambda b: seen.append(len(b.points)))
     assert resumed.checkpoint is None and resumed.diagnostics["end"] == "hopf"
     assert [pt.label for pt in resumed.points] == [pt.label for pt in whole.points]

@@ -1,12 +1,13 @@
 """CycleBranch as data: the fmubif.cycles/1 document, the plot, the progress hook, options
 and failures reported in the result."""
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from continuation.periodic import (CycleBranch, CycleOptions, continue_cycles,
-                                   plot_cycle_amplitude)
+from continuation import (CYCLE_STEPS, CycleBranch, CycleOptions, continue_cycles,
+                          plot_cycle_amplitude)
 from continuation.system import FunctionSystem
 
 
@@ -21,8 +22,8 @@ def bautin() -> FunctionSystem:
 @pytest.fixture(scope="module")
 def progress_and_branch():
     calls = []
-    opts = CycleOptions(parameter="beta1", p_min=-1.0, p_max=0.1, ds=0.05, ds_max=0.1,
-                        ntst=10, ncol=4)
+    opts = CycleOptions(parameter="beta1", p_min=-1.0, p_max=0.1,
+                        steps=replace(CYCLE_STEPS, ds=0.05, ds_max=0.1), ntst=10, ncol=4)
     branch = continue_cycles(bautin(), np.zeros(2), np.array([0.0, 1.0]), 1.0, opts,
                              progress=lambda i, p: calls.append((i, p)))
     assert branch.success, branch.message
@@ -98,7 +99,7 @@ def test_options_are_checked():
     with pytest.raises(ValueError):
         CycleOptions(p_min=1.0, p_max=0.0)
     with pytest.raises(ValueError):
-        CycleOptions(ds=1.0, ds_max=0.5)
+        CycleOptions(steps=replace(CYCLE_STEPS, ds=1.0, ds_max=0.5))
     with pytest.raises(ValueError):
         CycleOptions(adapt_every=-1)
     with pytest.raises(ValueError, match="unknown parameter"):

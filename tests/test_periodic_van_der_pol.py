@@ -13,11 +13,13 @@ The Hopf point mu = 0 of Van der Pol is degenerate (a linear centre), so the fam
 started from one period of a time simulation at mu = 10 (continue_cycles_from_orbit). The
 orbit has layers of width ~1/mu in t; the adaptive mesh puts the 80 intervals there.
 """
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from continuation.periodic import CycleOptions, continue_cycles_from_orbit
+from continuation import CYCLE_STEPS, CycleOptions, continue_cycles_from_orbit
 from continuation.system import FunctionSystem
 
 AIRY = 2.338107410459767
@@ -53,8 +55,8 @@ def simulated():
 @pytest.fixture(scope="module")
 def branch(simulated):
     t, x = simulated
-    opts = CycleOptions(parameter="mu", p_min=0.0, p_max=MU1, ds=0.5, ds_max=2.0,
-                        ntst=80, ncol=4)
+    opts = CycleOptions(parameter="mu", p_min=0.0, p_max=MU1,
+                        steps=replace(CYCLE_STEPS, ds=0.5, ds_max=2.0), ntst=80, ncol=4)
     system = FunctionSystem(f, 2, ["mu"], ["x", "y"], jac_x=jac_x)
     b = continue_cycles_from_orbit(system, t, x, np.array([MU0]), opts)
     assert b.success, b.message

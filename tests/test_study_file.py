@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 
 from harness.cli import main
-from harness.embedded import embedded_fmu
 from harness.errors import StudyFileError
+from harness.fmi.embedded import embedded_fmu
 from harness.settle import SettleOptions
 from harness.study import PLANS
 from harness.study_file import OPTIONS, read_config, write_config

@@ -17,12 +17,12 @@ import time
 import numpy as np
 import pytest
 
-import harness.analysis_cli as analysis_cli
+import harness.cli.branch_commands as analysis_cli
 from harness.cli import main
-from harness.fmu import FmuModel
 from harness.errors import SettleError
+from harness.fmi.fmu import FmuModel
+from harness.fmi.system import FmuSystem
 from harness.settle import SettleOptions, settle
-from harness.system import FmuSystem
 
 
 def _continue(fmu, out, *extra: str) -> int:

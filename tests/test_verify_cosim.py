@@ -12,16 +12,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from harness.archive import check_fmu
-from harness.cosim import CoSimulation, classify_cosim, start_problem
-from harness.embedded import embedded_fmu
 from harness import verify
+from harness.cosim import CoSimulation, classify_cosim, start_problem
 from harness.errors import FmiCallError, FmuError, UnknownVariableError
-from harness.fmu import FmuModel
+from harness.fmi.archive import check_fmu
+from harness.fmi.embedded import embedded_fmu
+from harness.fmi.fmu import FmuModel
+from harness.fmi.system import FmuSystem
 from harness.settle import SettleOptions
 from harness.study import PLANS
 from harness.study_file import StudyFileError, read_config, write_config
-from harness.system import FmuSystem
 from harness.timedomain import ClassifyOptions
 from harness.verify import RunSpec, VerifyOptions, VerifyRequest, run_verify, verify_task
 

@@ -6,7 +6,7 @@ time does not advance. Jacobians come from fmi2GetDirectionalDerivative when the
 provides it, else from finite differences with steps scaled by the states' nominal values;
 these step the columns that no derivative depends on together, by the dependencies that the
 model structure declares. f and the Jacobians make their FMI calls in compiled loops
-(`harness.fastcall`: one call from Python for a whole Jacobian) when the library is there,
+(`harness.fmi.fastcall`: one call from Python for a whole Jacobian) when the library is there,
 else from Python; both take the same steps and differences, so they give the same numbers.
 """
 from __future__ import annotations
@@ -17,9 +17,9 @@ from typing import Callable, Literal, Mapping, Optional, Sequence
 
 import numpy as np
 
+from ..errors import FmuError, NonFiniteError
 from . import fastcall
 from .bindings import Binding, push, resolve_bindings
-from .errors import FmuError, NonFiniteError
 from .fmu import FmuModel
 
 Array = np.ndarray
@@ -41,7 +41,7 @@ class JacobianOptions:
         structure says that no derivative depends on two of them (one evaluation per group of
         columns instead of one per column; the same Jacobian). False: one state at a time.
     compiled: make the FMI calls of f and the Jacobians in the compiled loops of
-        `harness.fastcall` when its library is there. False: every call from Python.
+        `harness.fmi.fastcall` when its library is there. False: every call from Python.
     """
 
     method: Literal["auto", "directional", "forward", "central"] = "auto"
@@ -90,7 +90,7 @@ class ColumnGroups:
 class FmuSystem:
     """The FMU behind `model` as x' = f(x, p), p = values of `parameters` in that order.
 
-    `kinds` overrides the automatic binding of a parameter (see `harness.bindings`).
+    `kinds` overrides the automatic binding of a parameter (see `harness.fmi.bindings`).
     A parameter bound to a state ('pinned') leaves x: `n` counts the free states only.
     `counters` (shared with the model) counts f, Jacobian and FMI calls. `column_groups` are
     jac_x's finite-difference groups; `call_path` says whether the compiled loops make the FMI

@@ -24,16 +24,9 @@ from pathlib import Path, PurePosixPath
 import fmpy
 from fmpy.model_description import ModelDescription, ValidationError, read_model_description
 
-from .errors import (
-    FmuFileNotFoundError,
-    FmuValidationWarning,
-    ModelDescriptionError,
-    NoBinaryError,
-    NotAnFmuError,
-    NotModelExchangeError,
-    UnsafeArchiveError,
-    UnsupportedFmiVersionError,
-)
+from ..errors import (FmuFileNotFoundError, FmuValidationWarning, ModelDescriptionError,
+                      NoBinaryError, NotAnFmuError, NotModelExchangeError, UnsafeArchiveError,
+                      UnsupportedFmiVersionError)
 
 MODEL_DESCRIPTION = "modelDescription.xml"
 # Refuse zip bombs before extracting: the largest FMUs we know of (multibody models with
@@ -134,7 +127,8 @@ def _members(path: Path) -> set[str]:
     unpacked = sum(info.file_size for info in infos)
     if unpacked > MAX_UNPACKED_BYTES:
         raise UnsafeArchiveError(path, f"the archive would unpack to {unpacked} bytes, more than "
-                                 f"the limit of {MAX_UNPACKED_BYTES} (harness.archive.MAX_UNPACKED_BYTES)")
+                                 f"the limit of {MAX_UNPACKED_BYTES} "
+                                 "(harness.fmi.archive.MAX_UNPACKED_BYTES)")
     if MODEL_DESCRIPTION not in names:
         raise NotAnFmuError(path, f"zip archive without {MODEL_DESCRIPTION}")
     return set(names)

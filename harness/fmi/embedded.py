@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-FMU_DIR = Path(__file__).parent / "fmus"
+FMU_DIR = Path(__file__).parents[1] / "fmus"  # harness/fmus, where CMake installs them
 DEFAULT_MODEL = "NoseGear"
 
 

@@ -14,7 +14,7 @@ from typing import Literal, Mapping, Optional, Sequence
 
 import numpy as np
 
-from .errors import BindingError, SlowBindingWarning, closest_names, with_article
+from ..errors import BindingError, SlowBindingWarning, closest_names, with_article
 from .fmu import FmuModel
 
 Kind = Literal["input", "tunable", "fixed", "state"]

@@ -37,18 +37,13 @@ from typing import Callable, Iterator, Mapping, Optional, Sequence
 import numpy as np
 from fmpy import calloc, free
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (
-    FMU2Model,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
-)
+from fmpy.fmi2 import (FMU2Model, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 from fmpy.logging import addLoggerProxy
 from fmpy.model_description import ModelDescription, ModelVariable
 
+from ..errors import FmiCallError, FmuError, NotSettableError, UnknownVariableError, with_article
 from . import archive
-from .errors import FmiCallError, FmuError, NotSettableError, UnknownVariableError, with_article
 
 Array = np.ndarray
 _PDOUBLE = POINTER(c_double)
@@ -341,7 +336,7 @@ class FmuModel:
 
     @property
     def component(self) -> Optional[int]:
-        """The instance's fmi2Component as an address, for compiled loops (harness.fastcall)."""
+        """The instance's fmi2Component as an address, for compiled loops (harness.fmi.fastcall)."""
         return self._fmu.component
 
     def fmi_function(self, name: str) -> int:
@@ -376,7 +371,7 @@ class FmuModel:
                             context=context)
 
     def run_compiled(self, function: str, loop: Callable[[], Optional[tuple[str, int, str]]]) -> None:
-        """Run a compiled loop of FMI calls (harness.fastcall) in Continuous-Time Mode, announced
+        """Run a compiled loop of FMI calls (harness.fmi.fastcall) in Continuous-Time Mode, announced
         once as `function` to the log and the call hook; `loop` returns None, or the FMI function
         that failed, its status and where in the loop, which becomes FmiCallError as a single
         failed call does."""

@@ -1,7 +1,7 @@
 """The child side of FMU isolation: one FMU, opened as FmuModel + FmuSystem, served over a Pipe.
 
-The parent (`harness.isolation`) sends `(method, args)` for the System calls (`f`, `jac_x`, ...);
-the worker answers `("ok", result, counters, messages)` or `("error", exception, counters,
+The parent (`harness.fmi.isolation`) sends `(method, args)` for the System calls (`f`, `jac_x`,
+...); the worker answers `("ok", result, counters, messages)` or `("error", exception, counters,
 messages)`; `messages` are the log records and warnings of the call, in order, for the parent
 to emit again as its own: `("log", logger name, level, text)` and `("warning", category
 module, category name, text, filename, lineno)`. A native crash or a hang inside the FMU kills
@@ -9,8 +9,8 @@ only this process; what the parent needs to explain it is kept outside the proce
 of the FMI function entered last (in a memory-mapped file) and every log record, warning and
 byte of output (in a file, flushed as written).
 
-Started by the parent as `python -c "import harness.worker as w; w.main()" FD FOLDER` (a new
-interpreter rather than a multiprocessing child, so that the user's main script is never
+Started by the parent as `python -c "import harness.fmi.worker as w; w.main()" FD FOLDER` (a
+new interpreter rather than a multiprocessing child, so that the user's main script is never
 imported again and no guard is needed in it); FD is its end of a socket pair.
 """
 from __future__ import annotations
@@ -29,7 +29,7 @@ from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Mapping, Optional, Sequence
 
-from .errors import FmuError, FmuValidationWarning
+from ..errors import FmuError, FmuValidationWarning
 from .fmu import FmuModel
 from .system import FmuSystem, JacobianOptions
 

@@ -30,7 +30,7 @@ from .fmu import FmuModel
 Array = np.ndarray
 ENV = "FMUBIF_FASTCALL_LIB"
 LIBRARY = "libfmubif_fastcall.so"
-_HERE = Path(__file__).resolve().parent
+_PACKAGE = Path(__file__).resolve().parents[1]  # harness/, where `pip install` puts native/
 # fastcall.c's enum of why a loop stopped: the FMI function that failed, or non-finite derivatives
 _FUNCTIONS = ("fmi2SetContinuousStates", "fmi2GetDerivatives", "fmi2GetDirectionalDerivative")
 _SET_STATES, _NOT_FINITE = 0, len(_FUNCTIONS)
@@ -47,7 +47,8 @@ def library_path() -> Path:
     """Where the library is looked for (the first that exists, unless FMUBIF_FASTCALL_LIB is set)."""
     if os.environ.get(ENV):
         return Path(os.environ[ENV])
-    candidates = [_HERE / "native" / LIBRARY, _HERE.parent / "build" / "wheel" / "fastcall" / LIBRARY]
+    candidates = [_PACKAGE / "native" / LIBRARY,
+                  _PACKAGE.parent / "build" / "wheel" / "fastcall" / LIBRARY]
     return next((p for p in candidates if p.exists()), candidates[0])
 
 

@@ -1,7 +1,7 @@
 """Isolation: an FMU run in a worker process, so that its crash or hang cannot take the analysis down.
 
 `IsolatedFmuSystem` is the System of `FmuSystem` (f, jac_x, jac_p, outputs, start_state, ...)
-with the FMU in a child process (`harness.worker`); each call is one message over a Pipe (a
+with the FMU in a child process (`harness.fmi.worker`); each call is one message over a Pipe (a
 whole Jacobian too), answered within a time limit. A worker that dies (SIGSEGV, SIGABRT, exit)
 becomes `FmuCrashError`, one that does not answer in time is killed and becomes
 `FmuTimeoutError`; both name the FMU, the call, the FMI function entered last and the last lines
@@ -34,8 +34,8 @@ from typing import Any, Iterator, Mapping, Optional, Sequence
 import numpy as np
 from fmpy.model_description import ModelDescription
 
+from ..errors import FmuCrashError, FmuError, FmuTimeoutError, FmuWorkerError
 from . import archive
-from .errors import FmuCrashError, FmuError, FmuTimeoutError, FmuWorkerError
 from .fmu import Counters, FmuModel
 from .system import FmuSystem, JacobianOptions
 from .worker import OUTPUT_FILE, WorkerSpec, read_current
@@ -71,11 +71,12 @@ class IsolationOptions:
 
 
 # The worker imports only the harness modules it needs: the package's __init__ pulls in scipy
-# (settling, time domain), which would make each worker start 0.9 s instead of 0.15 s.
+# (settling, time domain), which would make each worker start 0.9 s instead of 0.15 s; so the
+# worker gets an empty `harness` package and imports `harness.fmi` (and `harness.errors`) alone.
 _WORKER_COMMAND = ("import sys, types; package = types.ModuleType('harness'); "
                    "package.__path__ = [sys.argv[3]]; sys.modules['harness'] = package; "
-                   "import harness.worker as w; w.main()")
-_PACKAGE_DIR = str(Path(__file__).resolve().parent)
+                   "import harness.fmi.worker as w; w.main()")
+_PACKAGE_DIR = str(Path(__file__).resolve().parents[1])
 
 
 def _launch(folder: Path) -> tuple[subprocess.Popen, Connection]:
@@ -248,7 +249,7 @@ class IsolatedFmuSystem:
                 setattr(self.counters, name, base + now)
 
     def _relay(self, messages: list) -> None:
-        """The worker's log records and warnings, emitted here (see `harness.worker`)."""
+        """The worker's log records and warnings, emitted here (see `harness.fmi.worker`)."""
         for kind, *message in messages:
             if kind == "log":
                 name, level, text = message

@@ -1,0 +1,95 @@
+"""The `fmubif` command line: the parser of every subcommand, logging, and how errors end.
+
+Errors of the harness (bad FMU, unknown variable, FMU failures, no equilibrium, a result in
+the way) end the program with exit code 1 and one line on stderr, without a traceback; a
+bad argument found while a command runs is a usage error (exit code 2); `--verbose` shows
+the FMU's log as it comes.
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import warnings
+from typing import Optional, Sequence
+
+from .. import results
+from ..errors import FmuError, ResultExistsError
+from . import (branch_commands, compare_command, fmu_commands, plot_command, study_command,
+               verify_command)
+from .command import Command
+
+log = logging.getLogger("fmubif")
+
+# In the order `fmubif --help` lists them.
+COMMANDS: list[Command] = (fmu_commands.COMMANDS + branch_commands.COMMANDS
+                           + verify_command.COMMANDS + plot_command.COMMANDS
+                           + study_command.COMMANDS + compare_command.COMMANDS)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="fmubif", description="Bifurcation analysis of FMI 2.0 Model Exchange FMUs")
+    noise = parser.add_mutually_exclusive_group()
+    noise.add_argument("--verbose", "-v", action="store_true", help="show the FMU's log")
+    noise.add_argument("--quiet", "-q", action="store_true", help="no progress bars or summaries")
+    parser.add_argument("--figures", default="png", metavar="FORMATS",
+                        help="formats of every figure written, comma-separated from png, pdf, svg "
+                             "(default png; `fmubif --figures pdf plot FOLDER` adds them later)")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for command in COMMANDS:
+        sp = sub.add_parser(command.name, help=command.help, description=command.help)
+        command.add_arguments(sp)
+        sp.set_defaults(run=command.run)
+    return parser
+
+
+class _DropFmuErrors(logging.Filter):
+    """Without --verbose, FMU error messages reach the user inside the exception message."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not (record.name.startswith("harness.fmu") and record.levelno >= logging.ERROR)
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    log.warning("%s", message)
+
+
+# fmubif's loggers (the FMU's log is under harness.fmu): --verbose shows their debug lines,
+# and not those of the libraries below (matplotlib, PIL, fsspec, asyncio, distributed, ...).
+_OWN_LOGGERS = ("fmubif", "harness", "continuation")
+
+
+def _configure_logging(verbose: bool) -> None:
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
+    if not verbose:
+        handler.addFilter(_DropFmuErrors())
+    root = logging.getLogger()
+    root.handlers[:] = [handler]
+    root.setLevel(logging.WARNING)
+    for name in _OWN_LOGGERS:
+        logging.getLogger(name).setLevel(logging.DEBUG if verbose else logging.NOTSET)
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    _configure_logging(args.verbose)
+    formats = results.figure_formats
+    try:
+        results.set_figure_formats([f.strip().lower() for f in args.figures.split(",") if f.strip()])
+    except ValueError as exc:
+        parser.error(f"--figures {args.figures}: {exc}")
+    shown = warnings.showwarning
+    warnings.showwarning = _show_warning  # one line per warning, through logging
+    try:
+        return args.run(args)
+    except argparse.ArgumentTypeError as exc:
+        parser.error(str(exc))
+    except (FmuError, ResultExistsError) as exc:
+        print(f"fmubif {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    finally:
+        warnings.showwarning = shown
+        results.set_figure_formats(formats)  # for this command only (main may run again)
