@@ -2,7 +2,7 @@
 # (Debian packages, the .venv, the package with its FMUs) and then run.
 VENV := .venv
 BIN := $(VENV)/bin
-SYSTEM_PACKAGES := cmake g++ libeigen3-dev libsundials-dev valgrind
+SYSTEM_PACKAGES := cmake g++ libeigen3-dev libsundials-dev valgrind clang-format
 SOURCES := pyproject.toml $(shell find fmu_src harness continuation -type f -not -path '*/__pycache__/*' -not -path 'harness/fmus/*' 2>/dev/null)
 INSTALLED := $(VENV)/.installed
 

@@ -21,6 +21,7 @@ from .analysis import (BranchRequest, BranchRun, branch_from_record, branch_sett
                        run_branch, run_sweep, sweep_values, write_branch, write_sweep)
 from .fmi.embedded import DEFAULT_MODEL, embedded_fmu
 from .parallel import Parallel
+from .results import write_text_atomic
 from .resume import prepare_folder
 from .settle import SettleOptions
 from .verify import (VerifyOptions, VerifyRequest, agreement_table, compare, run_verify,

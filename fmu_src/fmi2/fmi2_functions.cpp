@@ -13,9 +13,9 @@
 #include <string>
 #include <vector>
 
-#include "fmi2Functions.h"
 #include "fmi2/integrator.hpp"
 #include "fmi2/model.hpp"
+#include "fmi2Functions.h"
 
 namespace {
 
@@ -28,14 +28,22 @@ using fmubif::Variability;
 // a failed fmi2DoStep or an exception inside the FMU: the instance may be half updated, so it
 // computes nothing until fmi2Reset or fmi2SetFMUstate. The numbers are written into serialized
 // FMU states.
-enum class Mode : std::uint32_t { instantiated, initialization, event, continuous_time, step_complete, terminated, error };
+enum class Mode : std::uint32_t {
+  instantiated,
+  initialization,
+  event,
+  continuous_time,
+  step_complete,
+  terminated,
+  error
+};
 constexpr std::uint32_t kModeCount = 7;
 
 using Modes = unsigned;
 constexpr Modes bit(Mode m) { return 1u << static_cast<unsigned>(m); }
 constexpr Modes I = bit(Mode::instantiated), N = bit(Mode::initialization), E = bit(Mode::event),
-                C = bit(Mode::continuous_time), S = bit(Mode::step_complete), T = bit(Mode::terminated),
-                X = bit(Mode::error);
+                C = bit(Mode::continuous_time), S = bit(Mode::step_complete),
+                T = bit(Mode::terminated), X = bit(Mode::error);
 constexpr Modes kAnyME = I | N | E | C | T | X, kAnyCS = I | N | S | T | X;
 
 // Where a function may be called: its modes on a Model Exchange and on a Co-Simulation
@@ -79,7 +87,8 @@ constexpr Rule kSetContinuousStates{"fmi2SetContinuousStates", C, 0};
 constexpr Rule kGetDerivatives{"fmi2GetDerivatives", N | E | C | T, 0};
 constexpr Rule kGetEventIndicators{"fmi2GetEventIndicators", N | E | C | T, 0};
 constexpr Rule kGetContinuousStates{"fmi2GetContinuousStates", N | E | C | T | X, 0};
-constexpr Rule kGetNominalsOfContinuousStates{"fmi2GetNominalsOfContinuousStates", I | E | C | T | X, 0};
+constexpr Rule kGetNominalsOfContinuousStates{"fmi2GetNominalsOfContinuousStates",
+                                              I | E | C | T | X, 0};
 // Co-Simulation only (stepInProgress, the state of fmi2CancelStep and fmi2GetStatus, never occurs)
 constexpr Rule kSetRealInputDerivatives{"fmi2SetRealInputDerivatives", 0, I | N | S};
 constexpr Rule kGetRealOutputDerivatives{"fmi2GetRealOutputDerivatives", 0, S | T | X};
@@ -111,7 +120,8 @@ const char* mode_name(Mode m) {
 std::string mode_list(Modes modes) {
   std::string names;
   for (std::uint32_t m = 0; m < kModeCount; ++m)
-    if (modes & bit(static_cast<Mode>(m))) names += (names.empty() ? "" : ", ") + std::string(mode_name(static_cast<Mode>(m)));
+    if (modes & bit(static_cast<Mode>(m)))
+      names += (names.empty() ? "" : ", ") + std::string(mode_name(static_cast<Mode>(m)));
   return names;
 }
 
@@ -122,9 +132,11 @@ bool mode_of_interface(Mode m, fmi2Type type) {
 }
 
 // A message to the importer without an instance (fmi2Instantiate); never throws.
-void log_without_instance(const fmi2CallbackFunctions* functions, fmi2String instance, const char* message) noexcept {
+void log_without_instance(const fmi2CallbackFunctions* functions, fmi2String instance,
+                          const char* message) noexcept {
   if (functions && functions->logger)
-    functions->logger(functions->componentEnvironment, instance ? instance : "", fmi2Error, "logStatusError", "%s", message);
+    functions->logger(functions->componentEnvironment, instance ? instance : "", fmi2Error,
+                      "logStatusError", "%s", message);
 }
 
 struct Instance {
@@ -146,7 +158,9 @@ struct Instance {
   std::string model_failure;  // the model's last failure inside an integration
 
   const fmubif::Variable& variable(unsigned vr) const { return model->spec().variables[vr]; }
-  bool is_state(unsigned vr) const { return std::find(states.begin(), states.end(), vr) != states.end(); }
+  bool is_state(unsigned vr) const {
+    return std::find(states.begin(), states.end(), vr) != states.end();
+  }
 
   void log(fmi2Status status, const char* category, const std::string& message) const {
     if (callbacks.logger && (logging_on || status >= fmi2Error))
@@ -173,11 +187,14 @@ struct Instance {
     if (modes & bit(mode)) return true;
     if (modes == 0) {
       log(fmi2Error, "logStatusError",
-          std::string(rule.function) + (rule.me ? " is a Model Exchange function" : " is a Co-Simulation function") +
-              "; this instance was instantiated for " + (type == fmi2ModelExchange ? "Model Exchange" : "Co-Simulation"));
+          std::string(rule.function) +
+              (rule.me ? " is a Model Exchange function" : " is a Co-Simulation function") +
+              "; this instance was instantiated for " +
+              (type == fmi2ModelExchange ? "Model Exchange" : "Co-Simulation"));
     } else {
       log(fmi2Error, "logStatusError",
-          std::string(rule.function) + " is not allowed in " + mode_name(mode) + " (only in " + mode_list(modes) + ")");
+          std::string(rule.function) + " is not allowed in " + mode_name(mode) + " (only in " +
+              mode_list(modes) + ")");
     }
     return false;
   }
@@ -189,10 +206,12 @@ struct Instance {
     dirty = restart = true;
     char message[640];
     std::snprintf(message, sizeof message,
-                  "%s: %s; the instance is in the Error state (fmi2Reset, fmi2SetFMUstate or fmi2FreeInstance)",
+                  "%s: %s; the instance is in the Error state (fmi2Reset, fmi2SetFMUstate or "
+                  "fmi2FreeInstance)",
                   function, what);
     if (callbacks.logger)
-      callbacks.logger(callbacks.componentEnvironment, name.c_str(), fmi2Error, "logStatusError", "%s", message);
+      callbacks.logger(callbacks.componentEnvironment, name.c_str(), fmi2Error, "logStatusError",
+                       "%s", message);
     return fmi2Error;
   }
 
@@ -202,7 +221,8 @@ struct Instance {
     const bool ok = model->evaluate(l);
     if (ok) {
       for (unsigned vr : derivatives) {
-        if (!std::isfinite(model->values()[vr])) return error("non-finite derivative " + variable(vr).name);
+        if (!std::isfinite(model->values()[vr]))
+          return error("non-finite derivative " + variable(vr).name);
       }
       dirty = false;
     }
@@ -221,16 +241,18 @@ struct Instance {
     if (v.causality == Causality::input) return true;
     if (v.causality == Causality::parameter) {
       if (before_init_end) return true;
-      if (v.variability == Variability::tunable && (mode == Mode::event || mode == Mode::step_complete))
+      if (v.variability == Variability::tunable &&
+          (mode == Mode::event || mode == Mode::step_complete))
         return true;
-      why = v.name + (v.variability != Variability::tunable
-                          ? " is a fixed parameter: set it before initialisation ends"
-                          : type == fmi2ModelExchange ? " is a tunable parameter: set it in Event Mode"
-                                                      : " is a tunable parameter: set it between steps");
+      why =
+          v.name + (v.variability != Variability::tunable
+                        ? " is a fixed parameter: set it before initialisation ends"
+                    : type == fmi2ModelExchange ? " is a tunable parameter: set it in Event Mode"
+                                                : " is a tunable parameter: set it between steps");
       return false;
     }
     if (state && before_init_end) return true;
-    why = v.name + (!state ? " is calculated by the model and cannot be set"
+    why = v.name + (!state                      ? " is calculated by the model and cannot be set"
                     : type == fmi2ModelExchange ? " is a state: use fmi2SetContinuousStates"
                                                 : " is a state: set it before initialisation ends");
     return false;
@@ -240,9 +262,12 @@ struct Instance {
   // footnote 2): the values that initialisation computes.
   bool readable(unsigned vr, std::string& why) const {
     const fmubif::Variable& v = variable(vr);
-    if (mode != Mode::initialization || v.causality == Causality::output || v.derivative_of >= 0 || is_state(vr))
+    if (mode != Mode::initialization || v.causality == Causality::output || v.derivative_of >= 0 ||
+        is_state(vr))
       return true;
-    why = v.name + " is no output, state or state derivative, the only variables readable in Initialization Mode";
+    why = v.name +
+          " is no output, state or state derivative, the only variables readable in "
+          "Initialization Mode";
     return false;
   }
 
@@ -259,8 +284,9 @@ struct Instance {
     }
     if (is_state(vr) || (v.causality == Causality::input && continuous)) return true;
     if (mode == Mode::initialization && v.causality == Causality::parameter) return true;
-    why = v.name + (mode == Mode::initialization ? " is not a known (states, inputs and parameters are)"
-                                                 : " is not a known (only states and continuous inputs are)");
+    why = v.name + (mode == Mode::initialization
+                        ? " is not a known (states, inputs and parameters are)"
+                        : " is not a known (only states and continuous inputs are)");
     return false;
   }
 
@@ -320,7 +346,8 @@ struct Instance {
     const double one = 1.0;
     fmubif::Log l;
     for (std::size_t j = 0; j < states.size(); ++j) {
-      if (!model->directional_derivative({states[j]}, &one, derivatives, J + j * states.size(), l)) {
+      if (!model->directional_derivative({states[j]}, &one, derivatives, J + j * states.size(),
+                                         l)) {
         model_failure = l.errors.empty() ? "directional derivative failed" : l.errors.back();
         return 1;
       }
@@ -346,9 +373,12 @@ struct Instance {
         for (std::size_t i = 0; i < states.size(); ++i) o.atol.push_back(rtol * nominal(i));
         fmubif::Integrator::Jacobian jac;
         if (model->spec().provides_directional_derivative)
-          jac = [this](const double* x, double* J) { return callback([&] { return jacobian(x, J); }); };
+          jac = [this](const double* x, double* J) {
+            return callback([&] { return jacobian(x, J); });
+          };
         integrator = std::make_unique<fmubif::Integrator>(
-            [this](const double* x, double* dx) { return callback([&] { return rhs(x, dx); }); }, jac, time, y, o);
+            [this](const double* x, double* dx) { return callback([&] { return rhs(x, dx); }); },
+            jac, time, y, o);
       } else if (restart) {
         integrator->restart(time, y);
       }
@@ -358,22 +388,24 @@ struct Instance {
       set_states(start.data());
       mode = Mode::error;
       restart = true;
-      return error("fmi2DoStep from t = " + std::to_string(time) + " to " + std::to_string(t_end) + ": " +
-                   e.what() + (model_failure.empty() ? "" : " (last model failure: " + model_failure + ")"));
+      return error("fmi2DoStep from t = " + std::to_string(time) + " to " + std::to_string(t_end) +
+                   ": " + e.what() +
+                   (model_failure.empty() ? "" : " (last model failure: " + model_failure + ")"));
     }
     set_states(y.data());
     time = t_end;
     if (logging_on) {
       const fmubif::Integrator::Stats s = integrator->stats();
-      log(fmi2OK, "logEvents", "fmi2DoStep to t = " + std::to_string(time) + ": " + std::to_string(s.steps) +
-                                   " CVODE steps, " + std::to_string(s.rhs_evals) + " right-hand sides, " +
-                                   std::to_string(s.jacobian_evals) + " Jacobians (" +
-                                   std::to_string(s.jacobian_rhs_evals) + " right-hand sides in them), " +
-                                   std::to_string(s.nonlinear_iterations) + " Newton iterations, " +
-                                   std::to_string(s.nonlinear_failures) + " Newton failures, " +
-                                   std::to_string(s.error_test_failures) + " error test failures, " +
-                                   std::to_string(s.linear_setups) + " linear setups since the last restart; order " +
-                                   std::to_string(s.last_order) + ", step " + std::to_string(s.last_step));
+      log(fmi2OK, "logEvents",
+          "fmi2DoStep to t = " + std::to_string(time) + ": " + std::to_string(s.steps) +
+              " CVODE steps, " + std::to_string(s.rhs_evals) + " right-hand sides, " +
+              std::to_string(s.jacobian_evals) + " Jacobians (" +
+              std::to_string(s.jacobian_rhs_evals) + " right-hand sides in them), " +
+              std::to_string(s.nonlinear_iterations) + " Newton iterations, " +
+              std::to_string(s.nonlinear_failures) + " Newton failures, " +
+              std::to_string(s.error_test_failures) + " error test failures, " +
+              std::to_string(s.linear_setups) + " linear setups since the last restart; order " +
+              std::to_string(s.last_order) + ", step " + std::to_string(s.last_step));
     }
     return fmi2OK;
   }
@@ -395,11 +427,16 @@ fmi2Status call(fmi2Component c, const Rule& rule, Body&& body) noexcept {
   }
 }
 
-bool valid_refs(const Instance& inst, const char* function, const fmi2ValueReference vr[], size_t n) {
-  if (n > 0 && !vr) return inst.error(std::string(function) + ": null value reference array"), false;
+bool valid_refs(const Instance& inst, const char* function, const fmi2ValueReference vr[],
+                size_t n) {
+  if (n > 0 && !vr)
+    return inst.error(std::string(function) + ": null value reference array"), false;
   const size_t count = inst.model->spec().variables.size();
   for (size_t i = 0; i < n; ++i)
-    if (vr[i] >= count) return inst.error(std::string(function) + ": unknown value reference " + std::to_string(vr[i])), false;
+    if (vr[i] >= count)
+      return inst.error(std::string(function) + ": unknown value reference " +
+                        std::to_string(vr[i])),
+             false;
   return true;
 }
 
@@ -421,7 +458,9 @@ struct Snapshot {
 
 Snapshot* snapshot_of(const Instance& inst, fmi2FMUstate state, const char* function) {
   auto* snap = static_cast<Snapshot*>(state);
-  if (snap && snap->spec == &inst.model->spec() && snap->values.size() == inst.model->values().size()) return snap;
+  if (snap && snap->spec == &inst.model->spec() &&
+      snap->values.size() == inst.model->values().size())
+    return snap;
   inst.error(std::string(function) + ": not an FMU state of this model");
   return nullptr;
 }
@@ -429,11 +468,11 @@ Snapshot* snapshot_of(const Instance& inst, fmi2FMUstate state, const char* func
 // Serialized FMU state: this header, the values, the internal state, then an FNV-1a checksum
 // of all bytes before it. Native byte order: a state is read back by the binary that wrote it.
 struct StateHeader {
-  char tag[8];              // kStateTag
-  std::uint32_t version;    // kStateVersion
-  std::uint32_t mode;       // Mode
-  std::uint64_t size;       // bytes of the whole serialization, checksum included
-  char guid[40];            // the model's GUID, NUL-padded
+  char tag[8];            // kStateTag
+  std::uint32_t version;  // kStateVersion
+  std::uint32_t mode;     // Mode
+  std::uint64_t size;     // bytes of the whole serialization, checksum included
+  char guid[40];          // the model's GUID, NUL-padded
   double time;
   std::uint64_t n_values, n_internal;  // doubles that follow
 };
@@ -442,7 +481,8 @@ constexpr std::uint32_t kStateVersion = 1;
 using Checksum = std::uint64_t;
 
 size_t serialized_size(const Snapshot& s) {
-  return sizeof(StateHeader) + sizeof(double) * (s.values.size() + s.internal.size()) + sizeof(Checksum);
+  return sizeof(StateHeader) + sizeof(double) * (s.values.size() + s.internal.size()) +
+         sizeof(Checksum);
 }
 
 void serialize(const Instance& inst, const Snapshot& s, fmi2Byte* bytes) {
@@ -468,29 +508,41 @@ void serialize(const Instance& inst, const Snapshot& s, fmi2Byte* bytes) {
 
 // The snapshot in `bytes`, if they are a whole, intact state of this model for this instance's
 // interface; else false with the reason.
-bool deserialize(const Instance& inst, const fmi2Byte* bytes, size_t size, Snapshot& out, std::string& why) {
+bool deserialize(const Instance& inst, const fmi2Byte* bytes, size_t size, Snapshot& out,
+                 std::string& why) {
   StateHeader h;
   if (!bytes || size < sizeof h + sizeof(Checksum))
     return why = std::to_string(size) + " bytes are too few for an fmubif FMU state", false;
   std::memcpy(&h, bytes, sizeof h);
-  if (std::memcmp(h.tag, kStateTag, sizeof h.tag) != 0) return why = "the bytes are not an fmubif FMU state", false;
+  if (std::memcmp(h.tag, kStateTag, sizeof h.tag) != 0)
+    return why = "the bytes are not an fmubif FMU state", false;
   if (h.version != kStateVersion)
-    return why = "state format version " + std::to_string(h.version) + ", this binary reads version " +
-                 std::to_string(kStateVersion), false;
+    return why = "state format version " + std::to_string(h.version) +
+                 ", this binary reads version " + std::to_string(kStateVersion),
+           false;
   if (h.size != size)
     return why = "the state has " + std::to_string(h.size) + " bytes, got " + std::to_string(size) +
-                 " (truncated or extended)", false;
+                 " (truncated or extended)",
+           false;
   Checksum sum;
   std::memcpy(&sum, bytes + size - sizeof sum, sizeof sum);
-  if (sum != fmubif::fnv1a(bytes, size - sizeof sum)) return why = "checksum mismatch: the bytes are corrupted", false;
+  if (sum != fmubif::fnv1a(bytes, size - sizeof sum))
+    return why = "checksum mismatch: the bytes are corrupted", false;
   h.guid[sizeof h.guid - 1] = '\0';
-  if (inst.guid != h.guid) return why = "a state of another model (GUID " + std::string(h.guid) + ", this is " + inst.guid + ")", false;
+  if (inst.guid != h.guid)
+    return why = "a state of another model (GUID " + std::string(h.guid) + ", this is " +
+                 inst.guid + ")",
+           false;
   const size_t n = inst.model->values().size();
   if (h.n_values != n || h.n_internal > size / sizeof(double) ||
       size != sizeof h + sizeof(double) * (h.n_values + h.n_internal) + sizeof sum)
-    return why = "the state holds " + std::to_string(h.n_values) + " values, the model has " + std::to_string(n), false;
+    return why = "the state holds " + std::to_string(h.n_values) + " values, the model has " +
+                 std::to_string(n),
+           false;
   if (h.mode >= kModeCount || !mode_of_interface(static_cast<Mode>(h.mode), inst.type))
-    return why = "the state's mode (" + std::to_string(h.mode) + ") is not one of this instance's interface", false;
+    return why = "the state's mode (" + std::to_string(h.mode) +
+                 ") is not one of this instance's interface",
+           false;
   if (!std::isfinite(h.time)) return why = "the state's time is not finite", false;
   out.spec = &inst.model->spec();
   out.mode = static_cast<Mode>(h.mode);
@@ -522,19 +574,23 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t, c
 }
 
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
-                              fmi2String, const fmi2CallbackFunctions* functions,
-                              fmi2Boolean, fmi2Boolean loggingOn) {
+                              fmi2String, const fmi2CallbackFunctions* functions, fmi2Boolean,
+                              fmi2Boolean loggingOn) {
   try {
     if (fmuType != fmi2ModelExchange && fmuType != fmi2CoSimulation) {
-      log_without_instance(functions, instanceName,
-                           ("fmi2Instantiate: unknown fmuType " + std::to_string(static_cast<int>(fmuType))).c_str());
+      log_without_instance(
+          functions, instanceName,
+          ("fmi2Instantiate: unknown fmuType " + std::to_string(static_cast<int>(fmuType)))
+              .c_str());
       return nullptr;
     }
     const fmubif::ModelSpec& spec = fmubif::model_spec();
     const std::string guid = spec.guid();
     if (!fmuGUID || guid != fmuGUID) {
       log_without_instance(functions, instanceName,
-                           ("GUID mismatch: binary has " + guid + ", importer passed " + (fmuGUID ? fmuGUID : "(null)")).c_str());
+                           ("GUID mismatch: binary has " + guid + ", importer passed " +
+                            (fmuGUID ? fmuGUID : "(null)"))
+                               .c_str());
       return nullptr;
     }
     auto inst = std::make_unique<Instance>();
@@ -552,7 +608,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     std::snprintf(message, sizeof message, "fmi2Instantiate: %s", e.what());
     log_without_instance(functions, instanceName, message);
   } catch (...) {
-    log_without_instance(functions, instanceName, "fmi2Instantiate: an exception that is not a std::exception");
+    log_without_instance(functions, instanceName,
+                         "fmi2Instantiate: an exception that is not a std::exception");
   }
   return nullptr;
 }
@@ -566,7 +623,8 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
     // The tolerance is fmi2DoStep's; a Model Exchange importer integrates with its own.
     if (toleranceDefined && inst.type == fmi2CoSimulation) {
       if (!(tolerance > 0 && tolerance < 1))
-        return inst.error("fmi2SetupExperiment: tolerance = " + std::to_string(tolerance) + " is not in (0, 1)");
+        return inst.error("fmi2SetupExperiment: tolerance = " + std::to_string(tolerance) +
+                          " is not in (0, 1)");
       inst.rtol = tolerance;
     }
     inst.time = startTime;
@@ -613,9 +671,11 @@ fmi2Status fmi2Reset(fmi2Component c) {
   });
 }
 
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                       fmi2Real value[]) {
   return call(c, kGetReal, [&](Instance& inst) {
-    if (!valid_refs(inst, "fmi2GetReal", vr, nvr) || !present(inst, "fmi2GetReal", value, nvr)) return fmi2Error;
+    if (!valid_refs(inst, "fmi2GetReal", vr, nvr) || !present(inst, "fmi2GetReal", value, nvr))
+      return fmi2Error;
     std::string why;
     bool calculated = false;
     for (size_t i = 0; i < nvr; ++i) {
@@ -624,7 +684,9 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     }
     fmi2Status s = fmi2OK;
     if (inst.mode == Mode::error && calculated) {
-      inst.log(fmi2Warning, "logStatusError", "fmi2GetReal in the Error state: the values stored before the error, for diagnosis only");
+      inst.log(
+          fmi2Warning, "logStatusError",
+          "fmi2GetReal in the Error state: the values stored before the error, for diagnosis only");
       s = fmi2Warning;
     } else if (calculated) {
       s = inst.ensure_evaluated();
@@ -635,19 +697,23 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
   });
 }
 
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                       const fmi2Real value[]) {
   return call(c, kSetReal, [&](Instance& inst) {
-    if (!valid_refs(inst, "fmi2SetReal", vr, nvr) || !present(inst, "fmi2SetReal", value, nvr)) return fmi2Error;
+    if (!valid_refs(inst, "fmi2SetReal", vr, nvr) || !present(inst, "fmi2SetReal", value, nvr))
+      return fmi2Error;
     std::string why;
     for (size_t i = 0; i < nvr; ++i)
-      if (!inst.settable(vr[i], why)) return inst.error("fmi2SetReal in " + std::string(mode_name(inst.mode)) + ": " + why);
+      if (!inst.settable(vr[i], why))
+        return inst.error("fmi2SetReal in " + std::string(mode_name(inst.mode)) + ": " + why);
     std::vector<double>& values = inst.model->values();
     const std::vector<double> before = values;
     for (size_t i = 0; i < nvr; ++i) values[vr[i]] = value[i];
     inst.dirty = true;
     // Inputs and tunable parameters set after initialisation are checked at once; a rejected
     // call leaves every value as it was.
-    if (inst.mode == Mode::event || inst.mode == Mode::continuous_time || inst.mode == Mode::step_complete) {
+    if (inst.mode == Mode::event || inst.mode == Mode::continuous_time ||
+        inst.mode == Mode::step_complete) {
       fmubif::Log l;
       const bool ok = inst.model->check_values(l);
       if (!ok) values = before;
@@ -667,13 +733,16 @@ fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference[], size_t nv
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference[], size_t nvr, fmi2String[]) {
   return call(c, kGetString, [&](Instance& inst) { return no_variables(inst, nvr, "String"); });
 }
-fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference[], size_t nvr, const fmi2Integer[]) {
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference[], size_t nvr,
+                          const fmi2Integer[]) {
   return call(c, kSetInteger, [&](Instance& inst) { return no_variables(inst, nvr, "Integer"); });
 }
-fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference[], size_t nvr, const fmi2Boolean[]) {
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference[], size_t nvr,
+                          const fmi2Boolean[]) {
   return call(c, kSetBoolean, [&](Instance& inst) { return no_variables(inst, nvr, "Boolean"); });
 }
-fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference[], size_t nvr, const fmi2String[]) {
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference[], size_t nvr,
+                         const fmi2String[]) {
   return call(c, kSetString, [&](Instance& inst) { return no_variables(inst, nvr, "String"); });
 }
 
@@ -700,7 +769,8 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
     const Snapshot* snap = snapshot_of(inst, state, "fmi2SetFMUstate");
     if (!snap) return fmi2Error;
     if (!mode_of_interface(snap->mode, inst.type))
-      return inst.error("fmi2SetFMUstate: the state was saved by an instance of the other interface");
+      return inst.error(
+          "fmi2SetFMUstate: the state was saved by an instance of the other interface");
     inst.model->values() = snap->values;
     inst.model->set_internal_state(snap->internal);
     inst.time = snap->time;
@@ -724,25 +794,28 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate* state) {
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t* size) {
   return call(c, kSerializedFMUstateSize, [&](Instance& inst) {
     const Snapshot* snap = snapshot_of(inst, state, "fmi2SerializedFMUstateSize");
-    if (!snap || !size) return snap ? inst.error("fmi2SerializedFMUstateSize: null size pointer") : fmi2Error;
+    if (!snap || !size)
+      return snap ? inst.error("fmi2SerializedFMUstateSize: null size pointer") : fmi2Error;
     *size = serialized_size(*snap);
     return fmi2OK;
   });
 }
 
-fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size) {
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[],
+                                 size_t size) {
   return call(c, kSerializeFMUstate, [&](Instance& inst) {
     const Snapshot* snap = snapshot_of(inst, state, "fmi2SerializeFMUstate");
     if (!snap) return fmi2Error;
     if (!bytes || size < serialized_size(*snap))
-      return inst.error("fmi2SerializeFMUstate: the buffer has " + std::to_string(size) + " bytes, the state needs " +
-                        std::to_string(serialized_size(*snap)));
+      return inst.error("fmi2SerializeFMUstate: the buffer has " + std::to_string(size) +
+                        " bytes, the state needs " + std::to_string(serialized_size(*snap)));
     serialize(inst, *snap, bytes);
     return fmi2OK;
   });
 }
 
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate* state) {
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size,
+                                   fmi2FMUstate* state) {
   return call(c, kDeSerializeFMUstate, [&](Instance& inst) {
     if (!state) return inst.error("fmi2DeSerializeFMUstate: null FMUstate pointer");
     // As in fmi2GetFMUstate, a non-null *state is an earlier one to reuse; bytes that are not a
@@ -751,7 +824,8 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size
     if (*state && !reuse) return fmi2Error;
     auto snap = std::make_unique<Snapshot>();
     std::string why;
-    if (!deserialize(inst, bytes, size, *snap, why)) return inst.error("fmi2DeSerializeFMUstate: " + why);
+    if (!deserialize(inst, bytes, size, *snap, why))
+      return inst.error("fmi2DeSerializeFMUstate: " + why);
     if (reuse) *reuse = std::move(*snap);
     else *state = snap.release();
     return fmi2OK;
@@ -760,18 +834,23 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size
 
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[],
                                         size_t nUnknown, const fmi2ValueReference vKnown_ref[],
-                                        size_t nKnown, const fmi2Real dvKnown[], fmi2Real dvUnknown[]) {
+                                        size_t nKnown, const fmi2Real dvKnown[],
+                                        fmi2Real dvUnknown[]) {
   return call(c, kGetDirectionalDerivative, [&](Instance& inst) {
     const char* fn = "fmi2GetDirectionalDerivative";
-    if (!inst.model->spec().provides_directional_derivative) return inst.error(std::string(fn) + ": not provided by this model");
-    if (!valid_refs(inst, fn, vUnknown_ref, nUnknown) || !valid_refs(inst, fn, vKnown_ref, nKnown) ||
-        !present(inst, fn, dvKnown, nKnown) || !present(inst, fn, dvUnknown, nUnknown))
+    if (!inst.model->spec().provides_directional_derivative)
+      return inst.error(std::string(fn) + ": not provided by this model");
+    if (!valid_refs(inst, fn, vUnknown_ref, nUnknown) ||
+        !valid_refs(inst, fn, vKnown_ref, nKnown) || !present(inst, fn, dvKnown, nKnown) ||
+        !present(inst, fn, dvUnknown, nUnknown))
       return fmi2Error;
     std::string why;
     for (size_t i = 0; i < nUnknown; ++i)
-      if (!inst.differentiable(vUnknown_ref[i], false, why)) return inst.error(std::string(fn) + " in " + mode_name(inst.mode) + ": " + why);
+      if (!inst.differentiable(vUnknown_ref[i], false, why))
+        return inst.error(std::string(fn) + " in " + mode_name(inst.mode) + ": " + why);
     for (size_t i = 0; i < nKnown; ++i)
-      if (!inst.differentiable(vKnown_ref[i], true, why)) return inst.error(std::string(fn) + " in " + mode_name(inst.mode) + ": " + why);
+      if (!inst.differentiable(vKnown_ref[i], true, why))
+        return inst.error(std::string(fn) + " in " + mode_name(inst.mode) + ": " + why);
     const std::vector<unsigned> known(vKnown_ref, vKnown_ref + nKnown);
     const std::vector<unsigned> unknown(vUnknown_ref, vUnknown_ref + nUnknown);
     fmubif::Log l;
@@ -810,7 +889,8 @@ fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) {
 fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean, fmi2Boolean* enterEventMode,
                                        fmi2Boolean* terminateSimulation) {
   return call(c, kCompletedIntegratorStep, [&](Instance& inst) {
-    if (!enterEventMode || !terminateSimulation) return inst.error("fmi2CompletedIntegratorStep: null argument");
+    if (!enterEventMode || !terminateSimulation)
+      return inst.error("fmi2CompletedIntegratorStep: null argument");
     *enterEventMode = fmi2False;
     *terminateSimulation = fmi2False;
     return fmi2OK;
@@ -828,12 +908,13 @@ fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) {
 fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx) {
   return call(c, kSetContinuousStates, [&](Instance& inst) {
     if (nx != inst.states.size())
-      return inst.error("fmi2SetContinuousStates: got " + std::to_string(nx) + " states, model has " +
-                        std::to_string(inst.states.size()));
+      return inst.error("fmi2SetContinuousStates: got " + std::to_string(nx) +
+                        " states, model has " + std::to_string(inst.states.size()));
     if (!present(inst, "fmi2SetContinuousStates", x, nx)) return fmi2Error;
     for (size_t i = 0; i < nx; ++i)
       if (!std::isfinite(x[i]))
-        return inst.error("fmi2SetContinuousStates: " + inst.variable(inst.states[i]).name + " is not finite");
+        return inst.error("fmi2SetContinuousStates: " + inst.variable(inst.states[i]).name +
+                          " is not finite");
     inst.set_states(x);
     return fmi2OK;
   });
@@ -841,7 +922,8 @@ fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t n
 
 fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real dx[], size_t nx) {
   return call(c, kGetDerivatives, [&](Instance& inst) {
-    if (nx != inst.derivatives.size()) return inst.error("fmi2GetDerivatives: wrong number of states");
+    if (nx != inst.derivatives.size())
+      return inst.error("fmi2GetDerivatives: wrong number of states");
     if (!present(inst, "fmi2GetDerivatives", dx, nx)) return fmi2Error;
     const fmi2Status s = inst.ensure_evaluated();
     if (s != fmi2OK) return s;
@@ -858,7 +940,8 @@ fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real[], size_t ni) {
 
 fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
   return call(c, kGetContinuousStates, [&](Instance& inst) {
-    if (nx != inst.states.size()) return inst.error("fmi2GetContinuousStates: wrong number of states");
+    if (nx != inst.states.size())
+      return inst.error("fmi2GetContinuousStates: wrong number of states");
     if (!present(inst, "fmi2GetContinuousStates", x, nx)) return fmi2Error;
     for (size_t i = 0; i < nx; ++i) x[i] = inst.model->values()[inst.states[i]];
     return fmi2OK;
@@ -867,7 +950,8 @@ fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
 
 fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx) {
   return call(c, kGetNominalsOfContinuousStates, [&](Instance& inst) {
-    if (nx != inst.states.size()) return inst.error("fmi2GetNominalsOfContinuousStates: wrong number of states");
+    if (nx != inst.states.size())
+      return inst.error("fmi2GetNominalsOfContinuousStates: wrong number of states");
     if (!present(inst, "fmi2GetNominalsOfContinuousStates", x_nominal, nx)) return fmi2Error;
     for (size_t i = 0; i < nx; ++i) x_nominal[i] = inst.nominal(i);
     return fmi2OK;
@@ -879,31 +963,36 @@ fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal
 // maxOutputDerivativeOrder="0"), and fmi2DoStep returns only once the step is done
 // (canRunAsynchronuously="false"), so there is never a pending step to query or cancel.
 
-fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference[], size_t, const fmi2Integer[],
-                                       const fmi2Real[]) {
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference[], size_t,
+                                       const fmi2Integer[], const fmi2Real[]) {
   return call(c, kSetRealInputDerivatives, [&](Instance& inst) {
-    return inst.error("fmi2SetRealInputDerivatives is not supported (canInterpolateInputs=\"false\"): "
-                      "inputs are held constant over a communication step");
+    return inst.error(
+        "fmi2SetRealInputDerivatives is not supported (canInterpolateInputs=\"false\"): "
+        "inputs are held constant over a communication step");
   });
 }
 
-fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference[], size_t, const fmi2Integer[],
-                                        fmi2Real[]) {
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference[], size_t,
+                                        const fmi2Integer[], fmi2Real[]) {
   return call(c, kGetRealOutputDerivatives, [&](Instance& inst) {
-    return inst.error("fmi2GetRealOutputDerivatives is not supported (maxOutputDerivativeOrder=\"0\")");
+    return inst.error(
+        "fmi2GetRealOutputDerivatives is not supported (maxOutputDerivativeOrder=\"0\")");
   });
 }
 
-fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
-                      fmi2Boolean) {
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
+                      fmi2Real communicationStepSize, fmi2Boolean) {
   return call(c, kDoStep, [&](Instance& inst) {
     if (!(communicationStepSize > 0))
-      return inst.error("fmi2DoStep: communicationStepSize = " + std::to_string(communicationStepSize) +
-                        " must be positive");
+      return inst.error("fmi2DoStep: communicationStepSize = " +
+                        std::to_string(communicationStepSize) + " must be positive");
     // The importer's running sum of step sizes may differ from ours by round-off.
-    if (std::fabs(currentCommunicationPoint - inst.time) > 1e-10 * std::max(1.0, std::fabs(inst.time))) {
+    if (std::fabs(currentCommunicationPoint - inst.time) >
+        1e-10 * std::max(1.0, std::fabs(inst.time))) {
       char buf[160];
-      std::snprintf(buf, sizeof buf, "fmi2DoStep: currentCommunicationPoint = %.17g is not the time reached by the last step, %.17g",
+      std::snprintf(buf, sizeof buf,
+                    "fmi2DoStep: currentCommunicationPoint = %.17g is not the time reached by the "
+                    "last step, %.17g",
                     currentCommunicationPoint, inst.time);
       return inst.error(buf);
     }
@@ -913,19 +1002,22 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
 
 fmi2Status fmi2CancelStep(fmi2Component c) {
   return call(c, kCancelStep, [&](Instance& inst) {
-    return inst.error("fmi2CancelStep: fmi2DoStep is synchronous, there is no step in progress to cancel");
+    return inst.error(
+        "fmi2CancelStep: fmi2DoStep is synchronous, there is no step in progress to cancel");
   });
 }
 
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind, fmi2Status*) {
   return call(c, kGetStatus, [&](Instance& inst) {
-    return inst.error("fmi2GetStatus: fmi2DoStep never returns fmi2Pending, there is no step status to query");
+    return inst.error(
+        "fmi2GetStatus: fmi2DoStep never returns fmi2Pending, there is no step status to query");
   });
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real* value) {
   return call(c, kGetRealStatus, [&](Instance& inst) {
-    if (s != fmi2LastSuccessfulTime) return inst.error("fmi2GetRealStatus: only fmi2LastSuccessfulTime is a Real status");
+    if (s != fmi2LastSuccessfulTime)
+      return inst.error("fmi2GetRealStatus: only fmi2LastSuccessfulTime is a Real status");
     if (!value) return inst.error("fmi2GetRealStatus: null value pointer");
     *value = inst.time;  // a failed step leaves the time where the step started
     return fmi2OK;
@@ -940,7 +1032,8 @@ fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind, fmi2Integ
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean* value) {
   return call(c, kGetBooleanStatus, [&](Instance& inst) {
-    if (s != fmi2Terminated) return inst.error("fmi2GetBooleanStatus: only fmi2Terminated is a Boolean status");
+    if (s != fmi2Terminated)
+      return inst.error("fmi2GetBooleanStatus: only fmi2Terminated is a Boolean status");
     if (!value) return inst.error("fmi2GetBooleanStatus: null value pointer");
     *value = fmi2False;  // the models never ask to end the simulation
     return fmi2OK;
@@ -949,7 +1042,8 @@ fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boo
 
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind, fmi2String*) {
   return call(c, kGetStringStatus, [&](Instance& inst) {
-    return inst.error("fmi2GetStringStatus: fmi2DoStep never returns fmi2Pending, there is no pending status");
+    return inst.error(
+        "fmi2GetStringStatus: fmi2DoStep never returns fmi2Pending, there is no pending status");
   });
 }
 

@@ -12,11 +12,21 @@
 namespace fmubif {
 namespace {
 
-struct ContextDeleter { void operator()(SUNContext c) const { SUNContext_Free(&c); } };
-struct VectorDeleter { void operator()(_generic_N_Vector* v) const { N_VDestroy(v); } };
-struct MatrixDeleter { void operator()(_generic_SUNMatrix* m) const { SUNMatDestroy(m); } };
-struct SolverDeleter { void operator()(_generic_SUNLinearSolver* s) const { SUNLinSolFree(s); } };
-struct CvodeDeleter { void operator()(void* m) const { CVodeFree(&m); } };
+struct ContextDeleter {
+  void operator()(SUNContext c) const { SUNContext_Free(&c); }
+};
+struct VectorDeleter {
+  void operator()(_generic_N_Vector* v) const { N_VDestroy(v); }
+};
+struct MatrixDeleter {
+  void operator()(_generic_SUNMatrix* m) const { SUNMatDestroy(m); }
+};
+struct SolverDeleter {
+  void operator()(_generic_SUNLinearSolver* s) const { SUNLinSolFree(s); }
+};
+struct CvodeDeleter {
+  void operator()(void* m) const { CVodeFree(&m); }
+};
 
 // SUNDIALS constructors report failure by returning NULL.
 template <class T>
@@ -42,7 +52,8 @@ struct Integrator::Impl {
   // CVODE's explanation.
   void check(int flag, const char* what) {
     if (flag >= 0) return;
-    const std::unique_ptr<char, decltype(&std::free)> name(CVodeGetReturnFlagName(flag), &std::free);
+    const std::unique_ptr<char, decltype(&std::free)> name(CVodeGetReturnFlagName(flag),
+                                                           &std::free);
     std::string message = std::string(what) + " failed with " + (name ? name.get() : "?") + " (" +
                           std::to_string(flag) + ")";
     if (!last_message.empty()) message += ": " + last_message;
@@ -58,7 +69,8 @@ struct Integrator::Impl {
   static int rhs_fn(realtype, N_Vector y, N_Vector ydot, void* data) {
     return static_cast<Impl*>(data)->rhs(N_VGetArrayPointer(y), N_VGetArrayPointer(ydot));
   }
-  static int jacobian_fn(realtype, N_Vector y, N_Vector, SUNMatrix J, void* data, N_Vector, N_Vector, N_Vector) {
+  static int jacobian_fn(realtype, N_Vector y, N_Vector, SUNMatrix J, void* data, N_Vector,
+                         N_Vector, N_Vector) {
     return static_cast<Impl*>(data)->jacobian(N_VGetArrayPointer(y), SUNDenseMatrix_Data(J));
   }
   static void error_fn(int code, const char*, const char* function, char* msg, void* data) {
@@ -73,7 +85,8 @@ Integrator::Integrator(Rhs rhs, Jacobian jacobian, double t0, const std::vector<
   m.rhs = std::move(rhs);
   m.jacobian = std::move(jacobian);
   const auto n = static_cast<sunindextype>(y0.size());
-  if (options.atol.size() != y0.size()) throw IntegratorError("Integrator: one absolute tolerance per state needed");
+  if (options.atol.size() != y0.size())
+    throw IntegratorError("Integrator: one absolute tolerance per state needed");
   SUNContext ctx = nullptr;
   m.check(SUNContext_Create(nullptr, &ctx), "SUNContext_Create");
   m.ctx.reset(ctx);
@@ -92,7 +105,8 @@ Integrator::Integrator(Rhs rhs, Jacobian jacobian, double t0, const std::vector<
   m.LS.reset(made(SUNLinSol_Dense(m.y.get(), m.A.get(), ctx), "SUNLinSol_Dense"));
   m.check(CVodeSetLinearSolver(m.mem.get(), m.LS.get(), m.A.get()), "CVodeSetLinearSolver");
   if (m.jacobian) m.check(CVodeSetJacFn(m.mem.get(), &Impl::jacobian_fn), "CVodeSetJacFn");
-  m.check(CVodeSetJacEvalFrequency(m.mem.get(), options.jacobian_reuse_steps), "CVodeSetJacEvalFrequency");
+  m.check(CVodeSetJacEvalFrequency(m.mem.get(), options.jacobian_reuse_steps),
+          "CVodeSetJacEvalFrequency");
   m.check(CVodeSetStabLimDet(m.mem.get(), options.stability_limit_detection ? SUNTRUE : SUNFALSE),
           "CVodeSetStabLimDet");
 }
@@ -118,8 +132,10 @@ Integrator::Stats Integrator::stats() const {
   impl_->check(CVodeGetNumRhsEvals(mem, &s.rhs_evals), "CVodeGetNumRhsEvals");
   impl_->check(CVodeGetNumJacEvals(mem, &s.jacobian_evals), "CVodeGetNumJacEvals");
   impl_->check(CVodeGetNumLinRhsEvals(mem, &s.jacobian_rhs_evals), "CVodeGetNumLinRhsEvals");
-  impl_->check(CVodeGetNumNonlinSolvIters(mem, &s.nonlinear_iterations), "CVodeGetNumNonlinSolvIters");
-  impl_->check(CVodeGetNumNonlinSolvConvFails(mem, &s.nonlinear_failures), "CVodeGetNumNonlinSolvConvFails");
+  impl_->check(CVodeGetNumNonlinSolvIters(mem, &s.nonlinear_iterations),
+               "CVodeGetNumNonlinSolvIters");
+  impl_->check(CVodeGetNumNonlinSolvConvFails(mem, &s.nonlinear_failures),
+               "CVodeGetNumNonlinSolvConvFails");
   impl_->check(CVodeGetNumErrTestFails(mem, &s.error_test_failures), "CVodeGetNumErrTestFails");
   impl_->check(CVodeGetNumLinSolvSetups(mem, &s.linear_setups), "CVodeGetNumLinSolvSetups");
   impl_->check(CVodeGetLastOrder(mem, &s.last_order), "CVodeGetLastOrder");

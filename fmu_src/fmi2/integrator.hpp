@@ -44,7 +44,8 @@ class Integrator {
   };
 
   // jacobian may be empty: CVODE then forms difference quotients of rhs.
-  Integrator(Rhs rhs, Jacobian jacobian, double t0, const std::vector<double>& y0, const Options& options);
+  Integrator(Rhs rhs, Jacobian jacobian, double t0, const std::vector<double>& y0,
+             const Options& options);
   ~Integrator();
   Integrator(const Integrator&) = delete;
   Integrator& operator=(const Integrator&) = delete;

@@ -68,7 +68,8 @@ class EquationModel : public Model {
                               const std::vector<unsigned>& unknown, double* out,
                               Log& log) override {
     dual_.resize(values_.size());
-    for (std::size_t i = 0; i < values_.size(); ++i) dual_[i] = Dual(values_[i], Eigen::Matrix<double, 1, 1>::Zero());
+    for (std::size_t i = 0; i < values_.size(); ++i)
+      dual_[i] = Dual(values_[i], Eigen::Matrix<double, 1, 1>::Zero());
     for (std::size_t k = 0; k < known.size(); ++k) dual_[known[k]].derivatives()(0) += seed[k];
     if (!Equations::eval(dual_, log)) return false;
     for (std::size_t k = 0; k < unknown.size(); ++k) out[k] = dual_[unknown[k]].derivatives()(0);
@@ -88,8 +89,8 @@ class JacobianCache {
   bool valid(const std::vector<double>& values) const { return valid_ && values == key_; }
   void clear() { valid_ = false; }
   // J(i, j) = d values[unknowns[i]] / d values[knowns[j]] at `values`.
-  void store(const std::vector<double>& values, std::vector<unsigned> knowns, std::vector<unsigned> unknowns,
-             Eigen::MatrixXd J) {
+  void store(const std::vector<double>& values, std::vector<unsigned> knowns,
+             std::vector<unsigned> unknowns, Eigen::MatrixXd J) {
     key_ = values;
     knowns_ = std::move(knowns);
     unknowns_ = std::move(unknowns);
@@ -98,15 +99,16 @@ class JacobianCache {
   }
   // out = J(unknown, known) seed; false, with the first reference not among the cached ones
   // in `missing`, if there is one.
-  bool apply(const std::vector<unsigned>& known, const double* seed, const std::vector<unsigned>& unknown,
-             double* out, unsigned& missing) const {
+  bool apply(const std::vector<unsigned>& known, const double* seed,
+             const std::vector<unsigned>& unknown, double* out, unsigned& missing) const {
     for (unsigned vr : known)
       if (index(knowns_, vr) < 0) return missing = vr, false;
     for (std::size_t i = 0; i < unknown.size(); ++i) {
       const int r = index(unknowns_, unknown[i]);
       if (r < 0) return missing = unknown[i], false;
       out[i] = 0.0;
-      for (std::size_t k = 0; k < known.size(); ++k) out[i] += J_(r, index(knowns_, known[k])) * seed[k];
+      for (std::size_t k = 0; k < known.size(); ++k)
+        out[i] += J_(r, index(knowns_, known[k])) * seed[k];
     }
     return true;
   }
@@ -123,8 +125,17 @@ class JacobianCache {
   Eigen::MatrixXd J_;
 };
 
-// Each model library defines these two.
+// Each model library defines these two, by FMUBIF_DEFINE_MODEL.
 const ModelSpec& model_spec();
 std::unique_ptr<Model> create_model();
 
 }  // namespace fmubif
+
+// In namespace fmubif of a model library: model_spec() is the table that `make_spec` builds on
+// first use, and create_model() a new instance of the class (the rest of the arguments) over it.
+#define FMUBIF_DEFINE_MODEL(make_spec, ...)    \
+  const ModelSpec& model_spec() {              \
+    static const ModelSpec spec = make_spec(); \
+    return spec;                               \
+  }                                            \
+  std::unique_ptr<Model> create_model() { return std::make_unique<__VA_ARGS__>(model_spec()); }

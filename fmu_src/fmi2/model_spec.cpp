@@ -95,9 +95,9 @@ std::string ModelSpec::guid() const {
   const std::uint64_t a = fnv1a(text.data(), text.size());
   const std::uint64_t b = fnv1a(text.data(), text.size(), a ^ 0x9e3779b97f4a7c15ULL);
   char buf[40];
-  std::snprintf(buf, sizeof buf, "{%08x-%04x-%04x-%04x-%012llx}",
-                static_cast<unsigned>(a >> 32), static_cast<unsigned>((a >> 16) & 0xffff),
-                static_cast<unsigned>(a & 0xffff), static_cast<unsigned>(b >> 48),
+  std::snprintf(buf, sizeof buf, "{%08x-%04x-%04x-%04x-%012llx}", static_cast<unsigned>(a >> 32),
+                static_cast<unsigned>((a >> 16) & 0xffff), static_cast<unsigned>(a & 0xffff),
+                static_cast<unsigned>(b >> 48),
                 static_cast<unsigned long long>(b & 0xffffffffffffULL));
   return buf;
 }
@@ -113,13 +113,16 @@ std::string ModelSpec::description_with_guid(const std::string& guid) const {
     << " numberOfEventIndicators=\"0\">\n"
     << "  <ModelExchange modelIdentifier=\"" << model_identifier
     << "\" completedIntegratorStepNotNeeded=\"true\" canNotUseMemoryManagementFunctions=\"true\""
-    << " canGetAndSetFMUstate=\"true\" canSerializeFMUstate=\"true\" providesDirectionalDerivative=\""
-    << (provides_directional_derivative ? "true" : "false") << "\"/>\n"
+    << " canGetAndSetFMUstate=\"true\" canSerializeFMUstate=\"true\""
+    << " providesDirectionalDerivative=\"" << (provides_directional_derivative ? "true" : "false")
+    << "\"/>\n"
     // The same binary integrates itself with CVODE in fmi2DoStep (fmi2_functions.cpp).
     << "  <CoSimulation modelIdentifier=\"" << model_identifier
-    << "\" canHandleVariableCommunicationStepSize=\"true\" canNotUseMemoryManagementFunctions=\"true\""
-    << " canGetAndSetFMUstate=\"true\" canSerializeFMUstate=\"true\" providesDirectionalDerivative=\""
-    << (provides_directional_derivative ? "true" : "false") << "\"/>\n";
+    << "\" canHandleVariableCommunicationStepSize=\"true\""
+    << " canNotUseMemoryManagementFunctions=\"true\""
+    << " canGetAndSetFMUstate=\"true\" canSerializeFMUstate=\"true\""
+    << " providesDirectionalDerivative=\"" << (provides_directional_derivative ? "true" : "false")
+    << "\"/>\n";
 
   std::set<std::string> units;
   for (const auto& v : variables)
@@ -173,7 +176,7 @@ std::string ModelSpec::description_with_guid(const std::string& guid) const {
 
 Variable parameter(std::string name, double start, std::string unit, std::string description,
                    Variability variability, double min, double max) {
-  Variable v{std::move(name), Causality::parameter, variability, start, true,
+  Variable v{std::move(name), Causality::parameter,  variability, start, true,
              std::move(unit), std::move(description)};
   v.min = min;
   v.max = max;
@@ -182,7 +185,7 @@ Variable parameter(std::string name, double start, std::string unit, std::string
 
 Variable input(std::string name, double start, std::string unit, std::string description,
                double min, double max) {
-  Variable v{std::move(name), Causality::input, Variability::continuous, start, true,
+  Variable v{std::move(name), Causality::input,      Variability::continuous, start, true,
              std::move(unit), std::move(description)};
   v.min = min;
   v.max = max;
@@ -191,31 +194,31 @@ Variable input(std::string name, double start, std::string unit, std::string des
 
 Variable state(std::string name, double start, std::string unit, std::string description,
                double nominal) {
-  Variable v{std::move(name), Causality::local, Variability::continuous, start, true,
+  Variable v{std::move(name), Causality::local,      Variability::continuous, start, true,
              std::move(unit), std::move(description)};
   v.nominal = nominal;
   return v;
 }
 
 Variable derivative(std::string name, unsigned state_vr, std::string unit) {
-  Variable v{std::move(name), Causality::local, Variability::continuous, 0.0, false,
-             std::move(unit), ""};
+  Variable v{
+      std::move(name), Causality::local, Variability::continuous, 0.0, false, std::move(unit), ""};
   v.derivative_of = static_cast<int>(state_vr);
   return v;
 }
 
 Variable output(std::string name, std::string unit, std::string description) {
-  return Variable{std::move(name), Causality::output, Variability::continuous, 0.0, false,
-                  std::move(unit), std::move(description)};
+  return Variable{std::move(name), Causality::output, Variability::continuous, 0.0,
+                  false,           std::move(unit),   std::move(description)};
 }
 
 Variable diagnostic(std::string name, std::string unit, std::string description) {
-  return Variable{std::move(name), Causality::local, Variability::continuous, 0.0, false,
-                  std::move(unit), std::move(description)};
+  return Variable{std::move(name), Causality::local, Variability::continuous, 0.0,
+                  false,           std::move(unit),  std::move(description)};
 }
 
 Variable constant_output(std::string name, double value, std::string description) {
-  return Variable{std::move(name), Causality::output, Variability::constant, value, true, "",
+  return Variable{std::move(name),       Causality::output, Variability::constant, value, true, "",
                   std::move(description)};
 }
 

@@ -17,11 +17,11 @@ struct Variable {
   Causality causality = Causality::local;
   Variability variability = Variability::continuous;
   double start = 0.0;
-  bool has_start = true;        // false for calculated quantities (derivatives, outputs, diagnostics)
+  bool has_start = true;  // false for calculated quantities (derivatives, outputs, diagnostics)
   std::string unit;
   std::string description;
-  int derivative_of = -1;       // value reference of the state whose derivative this is
-  double nominal = 0.0;         // 0: none given
+  int derivative_of = -1;            // value reference of the state whose derivative this is
+  double nominal = 0.0;              // 0: none given
   double min = -1e300, max = 1e300;  // physical range; out of range is fmi2Error
 };
 

@@ -37,9 +37,10 @@ ScalarExprT<T> AngleCoordinate::value(const KinematicsT<T>& k) const {
   return atan2(s, c);
 }
 
-std::unique_ptr<AngleCoordinate> relative_rotation(std::string name, int bi, const Frame& fi, int bj,
-                                                   const Frame& fj) {
-  return std::make_unique<AngleCoordinate>(std::move(name), bi, Vec3(-fi.x()), fi.x(), bj, fj.y(), fj.x());
+std::unique_ptr<AngleCoordinate> relative_rotation(std::string name, int bi, const Frame& fi,
+                                                   int bj, const Frame& fj) {
+  return std::make_unique<AngleCoordinate>(std::move(name), bi, Vec3(-fi.x()), fi.x(), bj, fj.y(),
+                                           fj.x());
 }
 
 template <class T>
@@ -47,7 +48,7 @@ ScalarExprT<T> DistanceCoordinate::value(const KinematicsT<T>& k) const {
   return norm(body_point(k, bj_, sj_) - body_point(k, bi_, si_));
 }
 
-#define MBS_INSTANTIATE_VALUE(C)                                                     \
+#define MBS_INSTANTIATE_VALUE(C)                                                   \
   template ScalarExprT<double> C::value<double>(const KinematicsT<double>&) const; \
   template ScalarExprT<Dual> C::value<Dual>(const KinematicsT<Dual>&) const;
 MBS_INSTANTIATE_VALUE(GeneralizedCoordinate)

@@ -47,8 +47,8 @@ class AngleCoordinate : public Coordinate {
 
 // The rotation of frame fj (body j) relative to frame fi (body i) about their common z axis,
 // positive right-handed: atan2(-xi . yj, xi . xj).
-std::unique_ptr<AngleCoordinate> relative_rotation(std::string name, int bi, const Frame& fi, int bj,
-                                                   const Frame& fj);
+std::unique_ptr<AngleCoordinate> relative_rotation(std::string name, int bi, const Frame& fi,
+                                                   int bj, const Frame& fj);
 
 // The distance between point si of body i and point sj of body j.
 class DistanceCoordinate : public Coordinate {

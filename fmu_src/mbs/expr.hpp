@@ -38,15 +38,24 @@ constexpr int kLanes = 16;
 using Lanes = Eigen::Matrix<double, kLanes, 1>;
 using Dual = Eigen::AutoDiffScalar<Lanes>;
 
-template <class T> using Vec3T = Eigen::Matrix<T, 3, 1>;
-template <class T> using Vec4T = Eigen::Matrix<T, 4, 1>;
-template <class T> using Mat3T = Eigen::Matrix<T, 3, 3>;
-template <class T> using Mat34T = Eigen::Matrix<T, 3, 4>;
-template <class T> using Mat37T = Eigen::Matrix<T, 3, 7>;
-template <class T> using Row7T = Eigen::Matrix<T, 1, 7>;
-template <class T> using RowXT = Eigen::Matrix<T, 1, Eigen::Dynamic>;
-template <class T> using VecXT = Eigen::Matrix<T, Eigen::Dynamic, 1>;
-template <class T> using MatXT = Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic>;
+template <class T>
+using Vec3T = Eigen::Matrix<T, 3, 1>;
+template <class T>
+using Vec4T = Eigen::Matrix<T, 4, 1>;
+template <class T>
+using Mat3T = Eigen::Matrix<T, 3, 3>;
+template <class T>
+using Mat34T = Eigen::Matrix<T, 3, 4>;
+template <class T>
+using Mat37T = Eigen::Matrix<T, 3, 7>;
+template <class T>
+using Row7T = Eigen::Matrix<T, 1, 7>;
+template <class T>
+using RowXT = Eigen::Matrix<T, 1, Eigen::Dynamic>;
+template <class T>
+using VecXT = Eigen::Matrix<T, Eigen::Dynamic, 1>;
+template <class T>
+using MatXT = Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic>;
 
 using Vec3 = Eigen::Vector3d;
 using Vec4 = Eigen::Vector4d;
@@ -59,7 +68,10 @@ using Row7 = Eigen::Matrix<double, 1, 7>;
 inline double value_of(double x) { return x; }
 inline double value_of(const Dual& x) { return x.value(); }
 // A constant (zero tangent) of type T.
-template <class T> inline T constant(double x) { return T(x); }
+template <class T>
+inline T constant(double x) {
+  return T(x);
+}
 
 // A model parameter that a model may seed for derivatives: a value (what the double path
 // reads, through the implicit conversion) and its tangent lanes (zero unless seeded).
@@ -74,10 +86,17 @@ struct Param {
     return *this;
   }
   operator double() const { return v; }
-  template <class T> T as() const;
+  template <class T>
+  T as() const;
 };
-template <> inline double Param::as<double>() const { return v; }
-template <> inline Dual Param::as<Dual>() const { return Dual(v, d); }
+template <>
+inline double Param::as<double>() const {
+  return v;
+}
+template <>
+inline Dual Param::as<Dual>() const {
+  return Dual(v, d);
+}
 
 // A seedable vector parameter (a force, a moment): value and 3 x kLanes tangents.
 struct ParamVec3 {
@@ -91,10 +110,15 @@ struct ParamVec3 {
     return *this;
   }
   operator const Vec3&() const { return v; }
-  template <class T> Vec3T<T> as() const;
+  template <class T>
+  Vec3T<T> as() const;
 };
-template <> inline Vec3 ParamVec3::as<double>() const { return v; }
-template <> inline Vec3T<Dual> ParamVec3::as<Dual>() const {
+template <>
+inline Vec3 ParamVec3::as<double>() const {
+  return v;
+}
+template <>
+inline Vec3T<Dual> ParamVec3::as<Dual>() const {
   Vec3T<Dual> r;
   for (int i = 0; i < 3; ++i) r(i) = Dual(v(i), d.row(i).transpose());
   return r;
@@ -139,9 +163,12 @@ inline Mat34 G_of(const Vec4& p) { return G_of<double>(p); }
 // The rotation matrix as the quadratic form E G^T (a rotation when |p| = 1; the exact
 // derivatives below are those of this form, so they hold off the unit sphere too).
 template <class T>
-inline Mat3T<T> A_of(const Vec4T<T>& p) { return E_of<T>(p) * G_of<T>(p).transpose(); }
+inline Mat3T<T> A_of(const Vec4T<T>& p) {
+  return E_of<T>(p) * G_of<T>(p).transpose();
+}
 inline Mat3 A_of(const Vec4& p) { return A_of<double>(p); }
-// B(p, a) = d(A(p) a)/dp. It is linear in p, hence d/dt (B(p,a) pdot) = B(pdot,a) pdot + B(p,a) pddot.
+// B(p, a) = d(A(p) a)/dp. It is linear in p, hence
+// d/dt (B(p,a) pdot) = B(pdot,a) pdot + B(p,a) pddot.
 template <class T>
 inline Mat34T<T> B_of(const Vec4T<T>& p, const Vec3T<T>& a) {
   const Mat3T<T> m = p(0) * Mat3T<T>::Identity() + skew<T>(p.template tail<3>());
@@ -151,8 +178,12 @@ inline Mat34T<T> B_of(const Vec4T<T>& p, const Vec3T<T>& a) {
   return b;
 }
 inline Mat34 B_of(const Vec4& p, const Vec3& a) { return B_of<double>(p, a); }
-inline Vec4 euler_parameters(const Eigen::Quaterniond& q) { return Vec4(q.w(), q.x(), q.y(), q.z()); }
-inline Vec4 euler_parameters(const Mat3& rotation) { return euler_parameters(Eigen::Quaterniond(rotation).normalized()); }
+inline Vec4 euler_parameters(const Eigen::Quaterniond& q) {
+  return Vec4(q.w(), q.x(), q.y(), q.z());
+}
+inline Vec4 euler_parameters(const Mat3& rotation) {
+  return euler_parameters(Eigen::Quaterniond(rotation).normalized());
+}
 
 // The mode shapes of a flexible body at its mesh nodes, in body axes (origin at the undeformed
 // centre of mass).
@@ -175,10 +206,10 @@ struct BodyStateT {
   Vec3T<T> r = Vec3T<T>::Zero(), rd = Vec3T<T>::Zero();
   Vec4T<T> p = Vec4T<T>(T(1), T(0), T(0), T(0)), pd = Vec4T<T>::Zero();
   Mat3T<T> A = Mat3T<T>::Identity();
-  Vec3T<T> omega = Vec3T<T>::Zero();  // angular velocity, global components
-  int offset = 0;             // index of r.x in q
+  Vec3T<T> omega = Vec3T<T>::Zero();    // angular velocity, global components
+  int offset = 0;                       // index of r.x in q
   const NodalShapes* shapes = nullptr;  // a flexible body's; null for a rigid body
-  VecXT<T> eta, etad;  // modal coordinates and rates (empty for a rigid body)
+  VecXT<T> eta, etad;                   // modal coordinates and rates (empty for a rigid body)
   int width() const { return 7 + static_cast<int>(eta.size()); }
 };
 using BodyState = BodyStateT<double>;
@@ -298,14 +329,16 @@ using ScalarExpr = ScalarExprT<double>;
 // A body vector or point c = c0 + C eta of a flexible body (body components; C is 3 x n_eta),
 // plus r for a point.
 template <class T>
-inline VecExprT<T> flexible_vector(const BodyStateT<T>& st, int b, const Vec3& c0, const Eigen::MatrixXd& C, bool point) {
+inline VecExprT<T> flexible_vector(const BodyStateT<T>& st, int b, const Vec3& c0,
+                                   const Eigen::MatrixXd& C, bool point) {
   const auto Ct = C.template cast<T>();
   const Vec3T<T> c = c0.template cast<T>() + Ct * st.eta, cd = Ct * st.etad;
   const Mat34T<T> B = B_of<T>(st.p, c);
   VecExprT<T> e;
   e.v = st.A * c;
   e.vd = B * st.pd + st.A * cd;
-  e.h = B_of<T>(st.pd, c) * st.pd + T(2.0) * (B_of<T>(st.p, cd) * st.pd);  // d/dt A = B(p, .) pd, twice
+  e.h = B_of<T>(st.pd, c) * st.pd +
+        T(2.0) * (B_of<T>(st.p, cd) * st.pd);  // d/dt A = B(p, .) pd, twice
   Mat37T<T> j;
   j.template leftCols<3>().setZero();
   if (point) {
@@ -399,11 +432,13 @@ inline ScalarExprT<T> dot(const VecExprT<T>& a, const VecExprT<T>& b) {
   e.vd = a.vd.dot(b.v) + a.v.dot(b.vd);
   e.h = a.h.dot(b.v) + a.v.dot(b.h) + T(2.0) * a.vd.dot(b.vd);
   for (int k = 0; k < a.n; ++k) {
-    if (a.Je[k].size()) e.add(a.body[k], Row7T<T>(b.v.transpose() * a.J[k]), RowXT<T>(b.v.transpose() * a.Je[k]));
+    if (a.Je[k].size())
+      e.add(a.body[k], Row7T<T>(b.v.transpose() * a.J[k]), RowXT<T>(b.v.transpose() * a.Je[k]));
     else e.add(a.body[k], Row7T<T>(b.v.transpose() * a.J[k]));
   }
   for (int k = 0; k < b.n; ++k) {
-    if (b.Je[k].size()) e.add(b.body[k], Row7T<T>(a.v.transpose() * b.J[k]), RowXT<T>(a.v.transpose() * b.Je[k]));
+    if (b.Je[k].size())
+      e.add(b.body[k], Row7T<T>(a.v.transpose() * b.J[k]), RowXT<T>(a.v.transpose() * b.Je[k]));
     else e.add(b.body[k], Row7T<T>(a.v.transpose() * b.J[k]));
   }
   return e;
@@ -441,8 +476,8 @@ inline ScalarExprT<T> apply(const ScalarExprT<T>& a, const T& f, const T& f1, co
 
 // f(a, b) by the chain rule, given the first and second partial derivatives.
 template <class T>
-inline ScalarExprT<T> apply(const ScalarExprT<T>& a, const ScalarExprT<T>& b, const T& f, const T& fa, const T& fb,
-                            const T& faa, const T& fab, const T& fbb) {
+inline ScalarExprT<T> apply(const ScalarExprT<T>& a, const ScalarExprT<T>& b, const T& f,
+                            const T& fa, const T& fb, const T& faa, const T& fab, const T& fbb) {
   ScalarExprT<T> e;
   e.v = f;
   e.vd = fa * a.vd + fb * b.vd;
@@ -459,7 +494,9 @@ inline ScalarExprT<T> apply(const ScalarExprT<T>& a, const ScalarExprT<T>& b, co
 }
 
 template <class T>
-inline ScalarExprT<T> scaled(const ScalarExprT<T>& a, double c) { return apply<T>(a, T(c) * a.v, T(c), T(0.0)); }
+inline ScalarExprT<T> scaled(const ScalarExprT<T>& a, double c) {
+  return apply<T>(a, T(c) * a.v, T(c), T(0.0));
+}
 
 // atan2(s, c): an angle from its sine- and cosine-like measures.
 template <class T>

@@ -6,10 +6,12 @@
 
 namespace fmubif::mbs {
 
-TabulatedSpringDamper::TabulatedSpringDamper(std::vector<double> x, std::vector<double> f, double c_)
+TabulatedSpringDamper::TabulatedSpringDamper(std::vector<double> x, std::vector<double> f,
+                                             double c_)
     : c(c_), x_(std::move(x)), f_(std::move(f)) {
   const std::size_t n = x_.size();
-  if (n < 2 || f_.size() != n) throw std::invalid_argument("table needs >= 2 points and as many values");
+  if (n < 2 || f_.size() != n)
+    throw std::invalid_argument("table needs >= 2 points and as many values");
   std::vector<double> d(n - 1);
   for (std::size_t i = 0; i + 1 < n; ++i) {
     if (!(x_[i + 1] > x_[i])) throw std::invalid_argument("table abscissae must increase");
@@ -19,8 +21,10 @@ TabulatedSpringDamper::TabulatedSpringDamper(std::vector<double> x, std::vector<
   m_.resize(n);
   m_[0] = d[0];
   m_[n - 1] = d[n - 2];
-  for (std::size_t i = 1; i + 1 < n; ++i) m_[i] = (d[i - 1] * d[i] <= 0) ? 0.0 : 0.5 * (d[i - 1] + d[i]);
-  for (std::size_t i = 0; i + 1 < n; ++i) {  // Fritsch-Carlson limiter keeps the interpolant monotone
+  for (std::size_t i = 1; i + 1 < n; ++i)
+    m_[i] = (d[i - 1] * d[i] <= 0) ? 0.0 : 0.5 * (d[i - 1] + d[i]);
+  for (std::size_t i = 0; i + 1 < n;
+       ++i) {  // Fritsch-Carlson limiter keeps the interpolant monotone
     if (d[i] == 0) {
       m_[i] = m_[i + 1] = 0;
       continue;
@@ -66,14 +70,15 @@ void CoordinateForce::forces(const KinematicsT<T>& k, GeneralizedForcesT<T>& Q) 
   Q.add(c, T(-f));
 }
 
-std::unique_ptr<CoordinateForce> point_spring_damper(std::string name, int bi, Vec3 si, int bj, Vec3 sj,
-                                                     std::unique_ptr<Law> law) {
+std::unique_ptr<CoordinateForce> point_spring_damper(std::string name, int bi, Vec3 si, int bj,
+                                                     Vec3 sj, std::unique_ptr<Law> law) {
   auto c = std::make_unique<DistanceCoordinate>(name + ".length", bi, si, bj, sj);
   return std::make_unique<CoordinateForce>(std::move(name), std::move(c), std::move(law));
 }
 
-std::unique_ptr<CoordinateForce> rotational_spring_damper(std::string name, int bi, const Frame& fi, int bj,
-                                                          const Frame& fj, std::unique_ptr<Law> law) {
+std::unique_ptr<CoordinateForce> rotational_spring_damper(std::string name, int bi, const Frame& fi,
+                                                          int bj, const Frame& fj,
+                                                          std::unique_ptr<Law> law) {
   auto c = relative_rotation(name + ".angle", bi, fi, bj, fj);
   return std::make_unique<CoordinateForce>(std::move(name), std::move(c), std::move(law));
 }
@@ -83,7 +88,8 @@ void Gravity::forces(const KinematicsT<T>& k, GeneralizedForcesT<T>& Q) {
   // At the centre of mass, the frame origin; the deformation modes of a flexible body do not move
   // it (they are M-orthogonal to the rigid translations), so this resultant is exact.
   for (int b = 0; b < system_.n_bodies(); ++b)
-    Q.add_frame_force(k, b, Vec3T<T>::Zero(), Vec3T<T>((system_.body(b).mass * g).template cast<T>()));
+    Q.add_frame_force(k, b, Vec3T<T>::Zero(),
+                      Vec3T<T>((system_.body(b).mass * g).template cast<T>()));
 }
 
 template <class T>
@@ -103,7 +109,7 @@ void SpinningRotor::forces(const KinematicsT<T>& k, GeneralizedForcesT<T>& Q) {
   Q.add_moment(k, body, Vec3T<T>(-(J * Omega.as<T>()) * s.omega.cross(a)));
 }
 
-#define MBS_INSTANTIATE_FORCES(F)                                                            \
+#define MBS_INSTANTIATE_FORCES(F)                                                           \
   template void F::forces<double>(const KinematicsT<double>&, GeneralizedForcesT<double>&); \
   template void F::forces<Dual>(const KinematicsT<Dual>&, GeneralizedForcesT<Dual>&);
 MBS_INSTANTIATE_FORCES(CoordinateForce)

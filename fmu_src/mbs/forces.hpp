@@ -21,8 +21,8 @@ class Law {
   virtual double force(double x, double xd) const = 0;
   virtual Dual force(const Dual& x, const Dual& xd) const;  // default: NaN (no tangents)
 };
-#define MBS_LAW_FORCE                                                                               \
-  double force(double x, double xd) const override { return f<double>(x, xd); }                    \
+#define MBS_LAW_FORCE                                                           \
+  double force(double x, double xd) const override { return f<double>(x, xd); } \
   Dual force(const Dual& x, const Dual& xd) const override { return f<Dual>(x, xd); }
 
 // f = k (x - x0) + c xd.
@@ -30,7 +30,9 @@ struct LinearSpringDamper : Law {
   LinearSpringDamper(double k_, double c_, double x0_ = 0.0) : k(k_), c(c_), x0(x0_) {}
   MBS_LAW_FORCE
   template <class T>
-  T f(const T& x, const T& xd) const { return k.as<T>() * (x - x0.as<T>()) + c.as<T>() * xd; }
+  T f(const T& x, const T& xd) const {
+    return k.as<T>() * (x - x0.as<T>()) + c.as<T>() * xd;
+  }
   Param k, c, x0;
 };
 
@@ -41,7 +43,9 @@ class TabulatedSpringDamper : public Law {
   TabulatedSpringDamper(std::vector<double> x, std::vector<double> f, double c);
   MBS_LAW_FORCE
   template <class T>
-  T f(const T& x, const T& xd) const { return spring<T>(x) + c.as<T>() * xd; }
+  T f(const T& x, const T& xd) const {
+    return spring<T>(x) + c.as<T>() * xd;
+  }
   double spring(double x) const { return spring<double>(x); }
   template <class T>
   T spring(const T& x) const;
@@ -102,11 +106,12 @@ class CoordinateForce : public ForceElement {
 };
 
 // Translational spring-damper between two body points (along their distance).
-std::unique_ptr<CoordinateForce> point_spring_damper(std::string name, int bi, Vec3 si, int bj, Vec3 sj,
-                                                     std::unique_ptr<Law> law);
+std::unique_ptr<CoordinateForce> point_spring_damper(std::string name, int bi, Vec3 si, int bj,
+                                                     Vec3 sj, std::unique_ptr<Law> law);
 // Rotational spring-damper: the rotation of frame fj relative to fi about their z axis.
-std::unique_ptr<CoordinateForce> rotational_spring_damper(std::string name, int bi, const Frame& fi, int bj,
-                                                          const Frame& fj, std::unique_ptr<Law> law);
+std::unique_ptr<CoordinateForce> rotational_spring_damper(std::string name, int bi, const Frame& fi,
+                                                          int bj, const Frame& fj,
+                                                          std::unique_ptr<Law> law);
 
 // Gravity on every body of a system.
 class Gravity : public ForceElement {
@@ -124,7 +129,8 @@ class Gravity : public ForceElement {
 // A force (global components, settable) at a body point.
 class AppliedForce : public ForceElement {
  public:
-  AppliedForce(std::string name, int b, Vec3 s, Vec3 F) : ForceElement(std::move(name)), body(b), point(s), F(F) {}
+  AppliedForce(std::string name, int b, Vec3 s, Vec3 F)
+      : ForceElement(std::move(name)), body(b), point(s), F(F) {}
   MBS_FORCE_APPLY
   int body;
   Vec3 point;
@@ -145,7 +151,8 @@ class AppliedMoment : public ForceElement {
 // the gyroscopic moment -J Omega (omega x a). (Exact for a symmetric rotor at constant Omega.)
 class SpinningRotor : public ForceElement {
  public:
-  SpinningRotor(std::string name, int b, Vec3 a, double J) : ForceElement(std::move(name)), body(b), axis(a), J(J) {}
+  SpinningRotor(std::string name, int b, Vec3 a, double J)
+      : ForceElement(std::move(name)), body(b), axis(a), J(J) {}
   MBS_FORCE_APPLY
   int body;
   Vec3 axis;

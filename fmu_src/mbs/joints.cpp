@@ -7,7 +7,8 @@ namespace fmubif::mbs {
 namespace {
 
 template <class T>
-void spherical_rows(const KinematicsT<T>& k, int bi, const Vec3& si, int bj, const Vec3& sj, ScalarExprT<T>* rows) {
+void spherical_rows(const KinematicsT<T>& k, int bi, const Vec3& si, int bj, const Vec3& sj,
+                    ScalarExprT<T>* rows) {
   const VecExprT<T> d = body_point(k, bj, sj) - body_point(k, bi, si);
   for (int c = 0; c < 3; ++c) rows[c] = component(d, c);
 }
@@ -30,7 +31,8 @@ void RevoluteJoint::rows(const KinematicsT<T>& k, ScalarExprT<T>* rows) const {
 template <class T>
 void CylindricalJoint::rows(const KinematicsT<T>& k, ScalarExprT<T>* rows) const {
   const VecExprT<T> d = body_point(k, bj_, fj_.origin) - body_point(k, bi_, fi_.origin);
-  const VecExprT<T> xi = body_vector(k, bi_, fi_.x(), fi_.origin), yi = body_vector(k, bi_, fi_.y(), fi_.origin);
+  const VecExprT<T> xi = body_vector(k, bi_, fi_.x(), fi_.origin),
+                    yi = body_vector(k, bi_, fi_.y(), fi_.origin);
   const VecExprT<T> zj = body_vector(k, bj_, fj_.z(), fj_.origin);
   rows[0] = dot(xi, d);
   rows[1] = dot(yi, d);
@@ -47,9 +49,12 @@ void TranslationalJoint::rows(const KinematicsT<T>& k, ScalarExprT<T>* rows) con
 template <class T>
 void FixedJoint::rows(const KinematicsT<T>& k, ScalarExprT<T>* rows) const {
   spherical_rows(k, bi_, fi_.origin, bj_, fj_.origin, rows);
-  rows[3] = dot(body_vector(k, bi_, fi_.y(), fi_.origin), body_vector(k, bj_, fj_.z(), fj_.origin));  // about x
-  rows[4] = dot(body_vector(k, bi_, fi_.z(), fi_.origin), body_vector(k, bj_, fj_.x(), fj_.origin));  // about y
-  rows[5] = dot(body_vector(k, bi_, fi_.x(), fi_.origin), body_vector(k, bj_, fj_.y(), fj_.origin));  // about z
+  rows[3] = dot(body_vector(k, bi_, fi_.y(), fi_.origin),
+                body_vector(k, bj_, fj_.z(), fj_.origin));  // about x
+  rows[4] = dot(body_vector(k, bi_, fi_.z(), fi_.origin),
+                body_vector(k, bj_, fj_.x(), fj_.origin));  // about y
+  rows[5] = dot(body_vector(k, bi_, fi_.x(), fi_.origin),
+                body_vector(k, bj_, fj_.y(), fj_.origin));  // about z
 }
 
 template <class T>
@@ -86,14 +91,17 @@ void PointOnCurve::rows(const KinematicsT<T>& k, ScalarExprT<T>* rows) const {
     // a . w(zeta) = n(zeta)^T eta with n = sum of Hermite functions times the nodes' shapes.
     const double z0 = z_of(seg), h = z_of(seg + 1) - z0;
     const T t = (zeta.v - z0) / h;
-    const T H[4] = {2 * t * t * t - 3 * t * t + 1, t * t * t - 2 * t * t + t, -2 * t * t * t + 3 * t * t, t * t * t - t * t};
-    const T dH[4] = {6 * t * t - 6 * t, 3 * t * t - 4 * t + 1, -6 * t * t + 6 * t, 3 * t * t - 2 * t};
+    const T H[4] = {2 * t * t * t - 3 * t * t + 1, t * t * t - 2 * t * t + t,
+                    -2 * t * t * t + 3 * t * t, t * t * t - t * t};
+    const T dH[4] = {6 * t * t - 6 * t, 3 * t * t - 4 * t + 1, -6 * t * t + 6 * t,
+                     3 * t * t - 2 * t};
     const T ddH[4] = {12 * t - 6, 6 * t - 4, -12 * t + 6, 6 * t - 2};
     VecXT<T> n = VecXT<T>::Zero(sj.eta.size()), n1 = n, n2 = n;
     for (int e = 0; e < 2; ++e) {
       const int node = nodes_[seg + e];
-      const VecXT<T> g = (sj.shapes->Phi[node].transpose() * a).template cast<T>();                     // displacement
-      const VecXT<T> q = (h * sj.shapes->Psi[node].transpose() * fj_.z().cross(a)).template cast<T>();  // slope
+      const VecXT<T> g = (sj.shapes->Phi[node].transpose() * a).template cast<T>();  // displacement
+      const VecXT<T> q =
+          (h * sj.shapes->Psi[node].transpose() * fj_.z().cross(a)).template cast<T>();  // slope
       n += H[2 * e] * g + H[2 * e + 1] * q;
       n1 += (dH[2 * e] * g + dH[2 * e + 1] * q) / T(h);
       n2 += (ddH[2 * e] * g + ddH[2 * e + 1] * q) / T(h * h);
@@ -112,7 +120,9 @@ void Driver::rows(const KinematicsT<T>& k, ScalarExprT<T>* rows) const {
   e.v -= motion.value<T>(k.t);
   if (coordinate_->angular()) {  // modulo 2 pi; the shift is a constant, the tangent passes
     if constexpr (std::is_same_v<T, double>) e.v = std::remainder(e.v, 2.0 * M_PI);
-    else e.v -= 2.0 * M_PI * (value_of(e.v) - std::remainder(value_of(e.v), 2.0 * M_PI)) / (2.0 * M_PI);
+    else
+      e.v -=
+          2.0 * M_PI * (value_of(e.v) - std::remainder(value_of(e.v), 2.0 * M_PI)) / (2.0 * M_PI);
   }
   e.t1 = -motion.rate<T>(k.t);
   e.t2 = -motion.f2.as<T>();
@@ -120,7 +130,7 @@ void Driver::rows(const KinematicsT<T>& k, ScalarExprT<T>* rows) const {
 }
 
 // The two scalar types every joint is compiled for.
-#define MBS_INSTANTIATE_ROWS(J)                                                              \
+#define MBS_INSTANTIATE_ROWS(J)                                                          \
   template void J::rows<double>(const KinematicsT<double>&, ScalarExprT<double>*) const; \
   template void J::rows<Dual>(const KinematicsT<Dual>&, ScalarExprT<Dual>*) const;
 MBS_INSTANTIATE_ROWS(SphericalJoint)

@@ -120,8 +120,14 @@ class PointOnCurve : public Constraint {
 // modulo 2 pi.
 struct Motion {
   Param f0 = 0.0, f1 = 0.0, f2 = 0.0;  // seedable (e.g. a speed)
-  template <class T> T value(double t) const { return f0.as<T>() + f1.as<T>() * t + f2.as<T>() * (0.5 * t * t); }
-  template <class T> T rate(double t) const { return f1.as<T>() + f2.as<T>() * t; }
+  template <class T>
+  T value(double t) const {
+    return f0.as<T>() + f1.as<T>() * t + f2.as<T>() * (0.5 * t * t);
+  }
+  template <class T>
+  T rate(double t) const {
+    return f1.as<T>() + f2.as<T>() * t;
+  }
   double value(double t) const { return value<double>(t); }
   double rate(double t) const { return rate<double>(t); }
   bool seeded() const { return !f0.d.isZero() || !f1.d.isZero() || !f2.d.isZero(); }

@@ -9,7 +9,8 @@
 namespace fmubif::mbs {
 
 void check(int flag, const char* what) {
-  if (flag < 0) throw SundialsError(std::string(what) + " failed with flag " + std::to_string(flag));
+  if (flag < 0)
+    throw SundialsError(std::string(what) + " failed with flag " + std::to_string(flag));
 }
 
 namespace {
@@ -18,11 +19,21 @@ T* check_ptr(T* p, const char* what) {
   if (!p) throw SundialsError(std::string(what) + " returned NULL");
   return p;
 }
-struct ContextDeleter { void operator()(SUNContext c) const { SUNContext_Free(&c); } };
-struct VectorDeleter { void operator()(_generic_N_Vector* v) const { N_VDestroy(v); } };
-struct MatrixDeleter { void operator()(_generic_SUNMatrix* m) const { SUNMatDestroy(m); } };
-struct SolverDeleter { void operator()(_generic_SUNLinearSolver* s) const { SUNLinSolFree(s); } };
-struct CvodeDeleter { void operator()(void* m) const { CVodeFree(&m); } };
+struct ContextDeleter {
+  void operator()(SUNContext c) const { SUNContext_Free(&c); }
+};
+struct VectorDeleter {
+  void operator()(_generic_N_Vector* v) const { N_VDestroy(v); }
+};
+struct MatrixDeleter {
+  void operator()(_generic_SUNMatrix* m) const { SUNMatDestroy(m); }
+};
+struct SolverDeleter {
+  void operator()(_generic_SUNLinearSolver* s) const { SUNLinSolFree(s); }
+};
+struct CvodeDeleter {
+  void operator()(void* m) const { CVodeFree(&m); }
+};
 }  // namespace
 
 struct Cvode::Impl {
@@ -45,7 +56,8 @@ struct Cvode::Impl {
   }
 };
 
-Cvode::Cvode(Rhs f, double t0, const Eigen::VectorXd& y0, double rtol, double atol) : impl_(std::make_unique<Impl>()) {
+Cvode::Cvode(Rhs f, double t0, const Eigen::VectorXd& y0, double rtol, double atol)
+    : impl_(std::make_unique<Impl>()) {
   Impl& m = *impl_;
   m.f = std::move(f);
   SUNContext ctx = nullptr;

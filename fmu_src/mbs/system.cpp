@@ -9,19 +9,23 @@
 namespace fmubif::mbs {
 
 template <class T>
-void GeneralizedForcesT<T>::add_force(const KinematicsT<T>& k, int b, const Vec3& s, const Vec3T<T>& F) {
+void GeneralizedForcesT<T>::add_force(const KinematicsT<T>& k, int b, const Vec3& s,
+                                      const Vec3T<T>& F) {
   if (b != ground && k(b).shapes) add(body_point(k, b, s), F);
   else add_frame_force(k, b, Vec3T<T>(s.template cast<T>()), F);
 }
 
 template <class T>
-void GeneralizedForcesT<T>::add_force_at(const KinematicsT<T>& k, int b, const Vec3T<T>& s, const Vec3T<T>& F) {
-  if (b != ground && k(b).shapes) add(body_point(k, b, Vec3(value_of(s(0)), value_of(s(1)), value_of(s(2)))), F);
+void GeneralizedForcesT<T>::add_force_at(const KinematicsT<T>& k, int b, const Vec3T<T>& s,
+                                         const Vec3T<T>& F) {
+  if (b != ground && k(b).shapes)
+    add(body_point(k, b, Vec3(value_of(s(0)), value_of(s(1)), value_of(s(2)))), F);
   else add_frame_force(k, b, s, F);
 }
 
 template <class T>
-void GeneralizedForcesT<T>::add_frame_force(const KinematicsT<T>& k, int b, const Vec3T<T>& s, const Vec3T<T>& F) {
+void GeneralizedForcesT<T>::add_frame_force(const KinematicsT<T>& k, int b, const Vec3T<T>& s,
+                                            const Vec3T<T>& F) {
   if (b == ground) return;
   const int o = k(b).offset;
   Q_.template segment<3>(o) += F;
@@ -32,11 +36,13 @@ template <class T>
 void GeneralizedForcesT<T>::add_moment(const KinematicsT<T>& k, int b, const Vec3T<T>& n) {
   if (b == ground) return;
   const BodyStateT<T>& s = k(b);
-  Q_.template segment<4>(s.offset + 3) += T(2.0) * (G_of<T>(s.p).transpose() * (s.A.transpose() * n));
+  Q_.template segment<4>(s.offset + 3) +=
+      T(2.0) * (G_of<T>(s.p).transpose() * (s.A.transpose() * n));
 }
 
 template <class T>
-void GeneralizedForcesT<T>::add_moment(const KinematicsT<T>& k, int b, const Vec3T<T>& n, const Vec3& at) {
+void GeneralizedForcesT<T>::add_moment(const KinematicsT<T>& k, int b, const Vec3T<T>& n,
+                                       const Vec3& at) {
   add_moment(k, b, n);
   if (b == ground || !k(b).shapes) return;
   const BodyStateT<T>& s = k(b);
@@ -76,7 +82,8 @@ ScalarExprT<Dual> Coordinate::evaluate(const KinematicsT<Dual>&) const {
   return e;
 }
 void ForceElement::apply(const KinematicsT<Dual>& k, GeneralizedForcesT<Dual>& Q) {
-  if (!k.bodies.empty()) Q.add_frame_force(k, 0, Vec3T<Dual>::Zero(), Vec3T<Dual>::Constant(Dual(std::nan(""))));
+  if (!k.bodies.empty())
+    Q.add_frame_force(k, 0, Vec3T<Dual>::Zero(), Vec3T<Dual>::Constant(Dual(std::nan(""))));
 }
 
 namespace {
@@ -124,7 +131,8 @@ void System::assemble_initial_guess() {
   for (int b = 0; b < n_bodies(); ++b) {
     q_.segment<3>(offsets_[b]) = bodies_[b].r0;
     q_.segment<4>(offsets_[b] + 3) = euler_parameters(bodies_[b].A0);
-    if (bodies_[b].flexible) q_.segment(offsets_[b] + 7, bodies_[b].flexible->n_modes()).setZero();  // undeformed
+    if (bodies_[b].flexible)
+      q_.segment(offsets_[b] + 7, bodies_[b].flexible->n_modes()).setZero();  // undeformed
   }
 }
 
@@ -194,7 +202,8 @@ std::string System::row_name(int row) const {
   }
   if (row < r + n_bodies()) return "normalisation of " + bodies_[row - r].name;
   const int i = row - r - n_bodies();
-  return "independent coordinate " + (i < n_independent() ? independent_[i]->name() : std::string("?"));
+  return "independent coordinate " +
+         (i < n_independent() ? independent_[i]->name() : std::string("?"));
 }
 
 void System::constraint_values(VectorXd& Phi) {
@@ -250,8 +259,8 @@ void System::assemble_mass_matrix(MatrixXd& M) const {
     }
     const Mat34 G = G_of(p);
     M.block<3, 3>(o, o) = body.mass * Mat3::Identity();
-    M.block<4, 4>(o + 3, o + 3) =
-        4.0 * G.transpose() * body.inertia * G + (4.0 * body.inertia.trace() / 3.0) * p * p.transpose();
+    M.block<4, 4>(o + 3, o + 3) = 4.0 * G.transpose() * body.inertia * G +
+                                  (4.0 * body.inertia.trace() / 3.0) * p * p.transpose();
   }
 }
 
@@ -277,13 +286,17 @@ void System::qv_of(const VecXT<T>& q, const VecXT<T>& qd, VecXT<T>& Qv) const {
       const VecXT<T> qdb = qd.segment(o, w);
       for (int k = 0; k < static_cast<int>(f->m.size()); ++k) {
         const NodeJacobians<T> nj(*f, k, p, eta);
-        const Vec3T<T> h = B_of<T>(pd, nj.u) * pd + T(2.0) * (B_of<T>(p, Vec3T<T>(f->shapes.Phi[k].template cast<T>() * etad)) * pd);
+        const Vec3T<T> h =
+            B_of<T>(pd, nj.u) * pd +
+            T(2.0) * (B_of<T>(p, Vec3T<T>(f->shapes.Phi[k].template cast<T>() * etad)) * pd);
         Qv.segment(o, w).noalias() -= T(f->m[k]) * (nj.Jt.transpose() * h);
-        Qv.template segment<4>(o + 3).noalias() -= T(4.0) * (Gd.transpose() * (f->J[k].template cast<T>() * (nj.Jw * qdb)));
+        Qv.template segment<4>(o + 3).noalias() -=
+            T(4.0) * (Gd.transpose() * (f->J[k].template cast<T>() * (nj.Jw * qdb)));
       }
       continue;
     }
-    Qv.template segment<4>(o + 3) = T(8.0) * (Gd.transpose() * (bodies_[b].inertia.template cast<T>() * (Gd * p)));
+    Qv.template segment<4>(o + 3) =
+        T(8.0) * (Gd.transpose() * (bodies_[b].inertia.template cast<T>() * (Gd * p)));
   }
 }
 
@@ -298,7 +311,8 @@ VectorXd System::quadratic_velocity_forces() const {
 // The force elements' generalized forces plus the flexible bodies' elastic and modal damping
 // forces -K eta - D etad.
 template <class T>
-void System::applied_of(const KinematicsT<T>& kin, const VecXT<T>& q, const VecXT<T>& qd, VecXT<T>& Q) {
+void System::applied_of(const KinematicsT<T>& kin, const VecXT<T>& q, const VecXT<T>& qd,
+                        VecXT<T>& Q) {
   Q.setZero(n_coordinates());
   GeneralizedForcesT<T> gf(Q, kin);
   bad_force_.clear();
@@ -337,7 +351,8 @@ double System::kinetic_energy() const {
       continue;
     }
     const Vec3 w = 2.0 * G_of(p) * pd;
-    T += 0.5 * bodies_[b].mass * qd_.segment<3>(o).squaredNorm() + 0.5 * w.dot(bodies_[b].inertia * w);
+    T += 0.5 * bodies_[b].mass * qd_.segment<3>(o).squaredNorm() +
+         0.5 * w.dot(bodies_[b].inertia * w);
   }
   return T;
 }
@@ -369,7 +384,8 @@ Vec3 System::angular_momentum() const {
       }
       continue;
     }
-    H += bodies_[b].mass * r.cross(qd_.segment<3>(o)) + A * (bodies_[b].inertia * (2.0 * G_of(p) * pd));
+    H += bodies_[b].mass * r.cross(qd_.segment<3>(o)) +
+         A * (bodies_[b].inertia * (2.0 * G_of(p) * pd));
   }
   return H;
 }
@@ -444,8 +460,9 @@ constexpr int max_refinements = 3;
 
 void System::prepare() {
   const int n = n_coordinates(), nc = n_constraints(), ni = n_independent();
-  if (R_.size() == n && static_cast<int>(rows_.size()) == nc && static_cast<int>(coord_rows_.size()) == ni &&
-      B_.rows() == n && B_.cols() == ni + 1 && q_lu_.size() == n)
+  if (R_.size() == n && static_cast<int>(rows_.size()) == nc &&
+      static_cast<int>(coord_rows_.size()) == ni && B_.rows() == n && B_.cols() == ni + 1 &&
+      q_lu_.size() == n)
     return;
   R_.resize(n);
   J_.resize(n, n);
@@ -516,7 +533,8 @@ bool System::refined_solve(const BT& B, XT&& X, RT&& R, DT&& D) {
 }
 
 bool System::solve_refined(int cols) {
-  return refined_solve(B_.leftCols(cols), X_.leftCols(cols), Res_.leftCols(cols), D_.leftCols(cols));
+  return refined_solve(B_.leftCols(cols), X_.leftCols(cols), Res_.leftCols(cols),
+                       D_.leftCols(cols));
 }
 
 // J^T y = b with lu_ (J = P^T L U): U^T L^T P y = b, by two in-place triangular solves (Eigen's
@@ -568,8 +586,10 @@ SolveReport System::solve_positions(double t, const VectorXd& x) {
     if (!finite || it == options.max_iterations) {
       rep.ok = false;
       char buf[320];
-      std::snprintf(buf, sizeof buf, "position solve failed after %d Newton iterations: residual %.3e of %s (tolerance %.1e)",
-                    it, res, row_name(worst).c_str(), tol);
+      std::snprintf(
+          buf, sizeof buf,
+          "position solve failed after %d Newton iterations: residual %.3e of %s (tolerance %.1e)",
+          it, res, row_name(worst).c_str(), tol);
       rep.message = buf;
       report_ = rep;
       return rep;
@@ -587,8 +607,10 @@ SolveReport System::solve_positions(double t, const VectorXd& x) {
     if (!step.allFinite()) {  // singular [Phi_q; C_q]: a lock-up or an unreachable configuration
       rep.ok = false;
       char buf[320];
-      std::snprintf(buf, sizeof buf, "position solve failed after %d Newton iterations: singular Jacobian "
-                    "[Phi_q; C_q]; residual %.3e of %s", it, res, row_name(worst).c_str());
+      std::snprintf(buf, sizeof buf,
+                    "position solve failed after %d Newton iterations: singular Jacobian "
+                    "[Phi_q; C_q]; residual %.3e of %s",
+                    it, res, row_name(worst).c_str());
       rep.message = buf;
       report_ = rep;
       lu_valid_ = false;
@@ -702,8 +724,9 @@ SolveReport System::solve_accelerations(VectorXd& xdd) {
   }
   if (!ok) {
     rep.ok = false;
-    rep.message = bad_force_.empty() ? "acceleration solve failed: singular augmented matrix"
-                                     : "acceleration solve failed: non-finite force from " + bad_force_;
+    rep.message = bad_force_.empty()
+                      ? "acceleration solve failed: singular augmented matrix"
+                      : "acceleration solve failed: non-finite force from " + bad_force_;
   }
   report_ = rep;
   return rep;
@@ -760,7 +783,8 @@ Dual seeded_dual(double v, const MatrixXd& tangents, int row) {
   return Dual(v, d);
 }
 // sum_k J_k a_k + h of an expression (its second time derivative for accelerations a).
-Dual second_derivative(const ScalarExprT<Dual>& e, const std::vector<int>& offsets, const VectorXd& a) {
+Dual second_derivative(const ScalarExprT<Dual>& e, const std::vector<int>& offsets,
+                       const VectorXd& a) {
   Dual s = e.h + e.t2;
   for (int k = 0; k < e.n; ++k) {
     const int o = offsets[e.body[k]];
@@ -786,7 +810,8 @@ void System::mass_times(const VecXT<Dual>& q, const VectorXd& a, VecXT<Dual>& ou
       for (int k = 0; k < static_cast<int>(f->m.size()); ++k) {
         const NodeJacobians<Dual> nj(*f, k, p, eta);
         const Vec3T<Dual> vt = nj.Jt * ab, vw = nj.Jw * ab;
-        out.segment(o, w) += Dual(f->m[k]) * (nj.Jt.transpose() * vt) + nj.Jw.transpose() * (f->J[k].cast<Dual>() * vw);
+        out.segment(o, w) += Dual(f->m[k]) * (nj.Jt.transpose() * vt) +
+                             nj.Jw.transpose() * (f->J[k].cast<Dual>() * vw);
       }
       continue;
     }
@@ -809,7 +834,8 @@ void System::quadratic_terms(const VectorXd& v, VectorXd& h) {
 }
 
 SolveReport System::solve_tangents(const MatrixXd& dx, const MatrixXd& dxd, MatrixXd& dxdd) {
-  const int n = n_coordinates(), nc = n_constraints(), ni = n_independent(), L = static_cast<int>(dx.cols());
+  const int n = n_coordinates(), nc = n_constraints(), ni = n_independent(),
+            L = static_cast<int>(dx.cols());
   SolveReport rep = report_;
   auto fail = [&](std::string why) {
     rep.ok = false;
@@ -827,7 +853,9 @@ SolveReport System::solve_tangents(const MatrixXd& dx, const MatrixXd& dxd, Matr
   };
   auto element_names = [&]() {
     std::string names = bad_force_.empty() ? "" : bad_force_;
-    return names.empty() ? std::string("an element without a Dual overload (joint, coordinate or law)") : names;
+    return names.empty()
+               ? std::string("an element without a Dual overload (joint, coordinate or law)")
+               : names;
   };
   // Positions: [Phi(q, t, p); C(q) - x] = 0, so J dq = [-Phi_p dp; dx]. Only a seeded
   // constraint (a driver's motion) has Phi_p, and Phi_t tangents for the velocities.
@@ -837,7 +865,8 @@ SolveReport System::solve_tangents(const MatrixXd& dx, const MatrixXd& dxd, Matr
   q_t_ = q_.cast<Dual>();
   qd_t_ = qd_.cast<Dual>();
   bool kin_filled = false;
-  for (int c = 0, r = 0; c < static_cast<int>(constraints_.size()); r += constraints_[c]->size(), ++c) {
+  for (int c = 0, r = 0; c < static_cast<int>(constraints_.size());
+       r += constraints_[c]->size(), ++c) {
     if (!constraints_[c]->seeded()) continue;
     if (!kin_filled) fill_kinematics(kin_t_, q_t_, qd_t_), kin_filled = true;
     rows_t_.resize(std::max<std::size_t>(rows_t_.size(), constraints_[c]->size()));
@@ -892,15 +921,19 @@ SolveReport System::solve_tangents(const MatrixXd& dx, const MatrixXd& dxd, Matr
       for (int k = 0; k < rows_t_[r].n; ++k) {
         const int o = offsets_[rows_t_[r].body[k]];
         for (int j = 0; j < 7; ++j) Ma_t_(o + j) += rows_t_[r].J[k](j) * lambda_(r);
-        for (int j = 0; j < rows_t_[r].Je[k].size(); ++j) Ma_t_(o + 7 + j) += rows_t_[r].Je[k](j) * lambda_(r);
+        for (int j = 0; j < rows_t_[r].Je[k].size(); ++j)
+          Ma_t_(o + 7 + j) += rows_t_[r].Je[k](j) * lambda_(r);
       }
   dC_.resize(n, L);  // -r1 tangents
   for (int i = 0; i < n; ++i) dC_.row(i) = -Ma_t_(i).derivatives().head(L).transpose();
   dB_.setZero(n, L);
   dh_C_.setZero(ni, L);  // tangents of C_q qdd + h_C at fixed qdd
   if (moves_q) {
-    for (int r = 0; r < nc; ++r) dB_.row(r) = -second_derivative(rows_t_[r], offsets_, qdd_).derivatives().head(L).transpose();
-    for (int i = 0; i < ni; ++i) dh_C_.row(i) = second_derivative(coord_rows_t_[i], offsets_, qdd_).derivatives().head(L).transpose();
+    for (int r = 0; r < nc; ++r)
+      dB_.row(r) = -second_derivative(rows_t_[r], offsets_, qdd_).derivatives().head(L).transpose();
+    for (int i = 0; i < ni; ++i)
+      dh_C_.row(i) =
+          second_derivative(coord_rows_t_[i], offsets_, qdd_).derivatives().head(L).transpose();
   } else {
     for (int l = 0; l < L && qdn > 0.0; ++l) {
       const double dn = dqd_.col(l).cwiseAbs().maxCoeff();
@@ -914,7 +947,8 @@ SolveReport System::solve_tangents(const MatrixXd& dx, const MatrixXd& dxd, Matr
       dh_C_.col(l) = (polar_hp_.tail(ni) - polar_hm_.tail(ni)) / (2.0 * sc);
     }
   }
-  if (!dB_.allFinite() || !dC_.allFinite()) return fail("non-finite tangents from " + element_names());
+  if (!dB_.allFinite() || !dC_.allFinite())
+    return fail("non-finite tangents from " + element_names());
   if (!solve_J(dqdd_)) return fail("singular [Phi_q; C_q]");  // a0 = J^-1 [-r2; 0]
   // dqdd = a0 + V c, (V^T M V) c = V^T (-r1 - M a0); V, W = V^T M V and M from the solve.
   const auto V = X_.leftCols(ni);
@@ -940,7 +974,9 @@ SolveReport System::solve_tangents(const MatrixXd& dx, const MatrixXd& dxd, Matr
   return rep;
 }
 
-template void System::fill_kinematics<double>(KinematicsT<double>&, const VecXT<double>&, const VecXT<double>&) const;
-template void System::fill_kinematics<Dual>(KinematicsT<Dual>&, const VecXT<Dual>&, const VecXT<Dual>&) const;
+template void System::fill_kinematics<double>(KinematicsT<double>&, const VecXT<double>&,
+                                              const VecXT<double>&) const;
+template void System::fill_kinematics<Dual>(KinematicsT<Dual>&, const VecXT<Dual>&,
+                                            const VecXT<Dual>&) const;
 
 }  // namespace fmubif::mbs

@@ -44,8 +44,8 @@ struct Body {
   std::string name;
   double mass = 0.0;
   Mat3 inertia = Mat3::Zero();
-  Vec3 r0 = Vec3::Zero();                   // initial position (an assembly guess)
-  Mat3 A0 = Mat3::Identity();               // initial orientation
+  Vec3 r0 = Vec3::Zero();                         // initial position (an assembly guess)
+  Mat3 A0 = Mat3::Identity();                     // initial orientation
   std::shared_ptr<const FlexibleModel> flexible;  // null: rigid
 };
 
@@ -78,10 +78,12 @@ class Constraint {
  private:
   std::string name_;
 };
-#define MBS_CONSTRAINT_ROWS                                                                                 \
-  void evaluate(const Kinematics& k, ScalarExpr* r) const override { rows<double>(k, r); }                  \
-  void evaluate(const KinematicsT<Dual>& k, ScalarExprT<Dual>* r) const override { rows<Dual>(k, r); }      \
-  template <class T>                                                                                        \
+#define MBS_CONSTRAINT_ROWS                                                                \
+  void evaluate(const Kinematics& k, ScalarExpr* r) const override { rows<double>(k, r); } \
+  void evaluate(const KinematicsT<Dual>& k, ScalarExprT<Dual>* r) const override {         \
+    rows<Dual>(k, r);                                                                      \
+  }                                                                                        \
+  template <class T>                                                                       \
   void rows(const KinematicsT<T>& k, ScalarExprT<T>* r) const;
 
 // A scalar function of q with a meaning (a joint angle, a stroke, a height).
@@ -97,10 +99,10 @@ class Coordinate {
  private:
   std::string name_;
 };
-#define MBS_COORDINATE_EVALUATE                                                                       \
-  ScalarExpr evaluate(const Kinematics& k) const override { return value<double>(k); }                \
-  ScalarExprT<Dual> evaluate(const KinematicsT<Dual>& k) const override { return value<Dual>(k); }    \
-  template <class T>                                                                                  \
+#define MBS_COORDINATE_EVALUATE                                                                    \
+  ScalarExpr evaluate(const Kinematics& k) const override { return value<double>(k); }             \
+  ScalarExprT<Dual> evaluate(const KinematicsT<Dual>& k) const override { return value<Dual>(k); } \
+  template <class T>                                                                               \
   ScalarExprT<T> value(const KinematicsT<T>& k) const;
 
 // Generalized forces Q_A, accumulated by the force elements (T: double or Dual).
@@ -145,18 +147,20 @@ class ForceElement {
  private:
   std::string name_;
 };
-#define MBS_FORCE_APPLY                                                                          \
-  void apply(const Kinematics& k, GeneralizedForces& Q) override { forces<double>(k, Q); }       \
-  void apply(const KinematicsT<Dual>& k, GeneralizedForcesT<Dual>& Q) override { forces<Dual>(k, Q); } \
-  template <class T>                                                                             \
+#define MBS_FORCE_APPLY                                                                    \
+  void apply(const Kinematics& k, GeneralizedForces& Q) override { forces<double>(k, Q); } \
+  void apply(const KinematicsT<Dual>& k, GeneralizedForcesT<Dual>& Q) override {           \
+    forces<Dual>(k, Q);                                                                    \
+  }                                                                                        \
+  template <class T>                                                                       \
   void forces(const KinematicsT<T>& k, GeneralizedForcesT<T>& Q);
 
 // The result of a solve, with its diagnostics (never silently wrong numbers).
 struct SolveReport {
   bool ok = true;
-  int iterations = 0;       // Newton iterations of the position solve
-  double residual = 0.0;    // max |Phi| after the position solve
-  std::string message;      // on failure: which constraint, residual, iterations
+  int iterations = 0;     // Newton iterations of the position solve
+  double residual = 0.0;  // max |Phi| after the position solve
+  std::string message;    // on failure: which constraint, residual, iterations
 };
 
 struct SolverOptions {
@@ -190,7 +194,7 @@ class System {
 
   int n_bodies() const { return static_cast<int>(bodies_.size()); }
   int n_coordinates() const { return n_coordinates_; }
-  int offset(int b) const { return offsets_[b]; }  // index of body b's r.x in q
+  int offset(int b) const { return offsets_[b]; }                  // index of body b's r.x in q
   int n_modal() const { return n_coordinates_ - 7 * n_bodies(); }  // modal coordinates in all
   int n_constraints() const;  // including one normalisation constraint per body
   int n_independent() const { return static_cast<int>(independent_.size()); }
@@ -218,7 +222,7 @@ class System {
 
   // The pieces of the equations at the current (q, qd, t), for tests and models.
   const Kinematics& update_kinematics();
-  void constraint_values(VectorXd& Phi) ;
+  void constraint_values(VectorXd& Phi);
   void constraint_jacobian(MatrixXd& Phi_q);
   void constraint_gamma(VectorXd& gamma);  // needs qd
   void constraint_nu(VectorXd& nu);        // -Phi_t
@@ -226,8 +230,8 @@ class System {
   VectorXd quadratic_velocity_forces() const;
   VectorXd applied_forces();
   double kinetic_energy() const;
-  double strain_energy() const;     // 1/2 eta^T K eta over the flexible bodies
-  Vec3 angular_momentum() const;    // about the global origin, global components
+  double strain_energy() const;   // 1/2 eta^T K eta over the flexible bodies
+  Vec3 angular_momentum() const;  // about the global origin, global components
   VectorXd independent_values();  // C(q)
   VectorXd independent_rates();   // C_q qd
 
@@ -276,21 +280,21 @@ class System {
   void quadratic_terms(const VectorXd& v, VectorXd& h);  // rows' and coordinates' h at (q, v)
   void scatter(const ScalarExpr& e, MatrixXd& J, int row) const;
   std::string row_name(int row) const;
-  void prepare();                          // size the workspace once the system is complete
-  void evaluate_rows();                    // rows_ and coord_rows_ at the current (q, qd, t)
-  void assemble_jacobian();                // J_ from rows_ and coord_rows_
-  void factorize();                        // lu_ of J_ at q_
-  bool lu_near(double distance) const;     // lu_ valid and |q - q_lu| <= distance max(1, |q|)
+  void prepare();                       // size the workspace once the system is complete
+  void evaluate_rows();                 // rows_ and coord_rows_ at the current (q, qd, t)
+  void assemble_jacobian();             // J_ from rows_ and coord_rows_
+  void factorize();                     // lu_ of J_ at q_
+  bool lu_near(double distance) const;  // lu_ valid and |q - q_lu| <= distance max(1, |q|)
   // J_ X = B with lu_ of a nearby J, refined against J_ (R, D: workspace of B's shape)
   template <class BT, class XT, class RT, class DT>
   bool refined_solve(const BT& B, XT&& X, RT&& R, DT&& D);
-  bool solve_refined(int cols);            // refined_solve for X_ = B_ (first cols columns)
+  bool solve_refined(int cols);  // refined_solve for X_ = B_ (first cols columns)
   template <class In, class Out>
   void transposed_solve(const In& b, Out&& y);  // J^T y = b with lu_
   void assemble_mass_matrix(MatrixXd& M) const;
   void quadratic_velocity_forces(VectorXd& Qv) const;
   void applied_forces(VectorXd& Q);
-  bool solve_accelerations_augmented();    // the dense (n + m) system: when J is not square
+  bool solve_accelerations_augmented();  // the dense (n + m) system: when J is not square
 
   std::vector<Body> bodies_;
   std::vector<int> offsets_;
@@ -302,25 +306,25 @@ class System {
   double t_ = 0.0;
   Kinematics kin_;
   std::vector<ScalarExpr> rows_, coord_rows_;
-  MatrixXd J_;   // [Phi_q; C_q], square once partitioned
+  MatrixXd J_;  // [Phi_q; C_q], square once partitioned
   VectorXd R_;
   // Solver workspace, sized by prepare(): no heap allocation per call for rigid bodies.
-  Eigen::PartialPivLU<MatrixXd> lu_;       // of J_ at q_lu_
+  Eigen::PartialPivLU<MatrixXd> lu_;  // of J_ at q_lu_
   VectorXd q_lu_;
   bool lu_valid_ = false;
   long factorizations_ = 0;
-  MatrixXd B_, X_, Res_, D_;               // right-hand sides, solutions, residuals, corrections
-  MatrixXd M_, MV_, W_;                    // mass matrix, M V, V^T M V
+  MatrixXd B_, X_, Res_, D_;  // right-hand sides, solutions, residuals, corrections
+  MatrixXd M_, MV_, W_;       // mass matrix, M V, V^T M V
   Eigen::LLT<MatrixXd> llt_;
   VectorXd Q_, Qv_, w_, perm_y_;
   // Tangent workspace (solve_tangents).
-  bool tangent_ready_ = false;             // the last solve_accelerations left V, W, M for it
-  VectorXd q_acc_, qd_acc_;                // the (q, qd) it was at
+  bool tangent_ready_ = false;  // the last solve_accelerations left V, W, M for it
+  VectorXd q_acc_, qd_acc_;     // the (q, qd) it was at
   KinematicsT<Dual> kin_t_;
   std::vector<ScalarExprT<Dual>> rows_t_, coord_rows_t_;
   VecXT<Dual> q_t_, qd_t_, Q_t_, Qv_t_, Ma_t_;
   MatrixXd dB_, dq_, dqd_, dqdd_, dRes_, dD_, dC_, dt1_, dh_C_;
-  Kinematics kin_p_;                       // for the polar forms of h (solve_tangents)
+  Kinematics kin_p_;  // for the polar forms of h (solve_tangents)
   std::vector<ScalarExpr> rows_p_;
   VectorXd polar_v_, polar_hp_, polar_hm_;
   SolveReport report_;

@@ -8,7 +8,9 @@ namespace fmubif::mbs {
 namespace {
 
 double arctan(double x) { return std::atan(x); }
-Dual arctan(const Dual& x) { return Dual(std::atan(x.value()), x.derivatives() / (1.0 + x.value() * x.value())); }
+Dual arctan(const Dual& x) {
+  return Dual(std::atan(x.value()), x.derivatives() / (1.0 + x.value() * x.value()));
+}
 
 }  // namespace
 
@@ -32,7 +34,8 @@ void Tire::forces(const KinematicsT<T>& k, GeneralizedForcesT<T>& Q) {
   const T hd = (w.rd - g.rd).dot(n);
   o.Fz = par.kz.as<T>() * o.deflection - par.cz.as<T>() * hd;
   const T load = value_of(o.Fz) > 1.0 ? o.Fz : T(1.0);
-  const T scale = par.Fz_peak.v > 0.0 ? T(sin(2.0 * arctan(T(load / par.Fz_peak.as<T>())))) : T(1.0);
+  const T scale =
+      par.Fz_peak.v > 0.0 ? T(sin(2.0 * arctan(T(load / par.Fz_peak.as<T>())))) : T(1.0);
   o.Cfa = scale * par.Cfa.as<T>();
   o.sigma = scale * par.sigma.as<T>();
   const T v0 = par.v0.as<T>(), Fys = Fy_state.as<T>(), Mzs = Mz_state.as<T>();
@@ -46,7 +49,8 @@ void Tire::forces(const KinematicsT<T>& k, GeneralizedForcesT<T>& Q) {
   Q.add_force_at(k, wheel_, Vec3T<T>(w.A.transpose() * (P - w.r)), Vec3T<T>(o.Fz * n + o.Fy * lat));
   Q.add_moment(k, wheel_, Vec3T<T>(o.Mz * n));
   if constexpr (std::is_same_v<T, double>) {
-    dFy = o.dFy, dMz = o.dMz, Vx = o.Vx, Vy = o.Vy, Fz = o.Fz, Fy = o.Fy, Mz = o.Mz, deflection = o.deflection;
+    dFy = o.dFy, dMz = o.dMz, Vx = o.Vx, Vy = o.Vy, Fz = o.Fz, Fy = o.Fy, Mz = o.Mz,
+    deflection = o.deflection;
     Cfa = o.Cfa, sigma = o.sigma;
   } else {
     tangent = o;

@@ -10,8 +10,9 @@
 // Fz_peak > 0, Cfa and sigma are the peak values, reached at the tire load Fz_peak, and both
 // scale with sin(2 atan(Fz/Fz_peak)) (Fz floored at 1 N): linear in Fz at light loads, flat near
 // Fz_peak. The same factor on both keeps the lateral tire stiffness Cfa/sigma load-independent.
-// Fz_peak = 0: Cfa and sigma are constants. The lagged values are limited smoothly by the friction ellipse (pure side slip:
-// |Fy| <= mu Fz): factor 1/sqrt(1 + (Fy/(mu Fz))^2) on both. Fy acts at P, Mz about n.
+// Fz_peak = 0: Cfa and sigma are constants. The lagged values are limited smoothly by the
+// friction ellipse (pure side slip: |Fy| <= mu Fz): factor 1/sqrt(1 + (Fy/(mu Fz))^2) on both.
+// Fy acts at P, Mz about n.
 #pragma once
 
 #include "mbs/system.hpp"
@@ -19,13 +20,15 @@
 namespace fmubif::mbs {
 
 struct TireParameters {
-  Param radius = 0.33, kz = 1e6, cz = 0.0, Cfa = 0.0, sigma = 0.3, rp = 0.0, mu = 0.8, v0 = 1e-2, Fz_peak = 0.0;
+  Param radius = 0.33, kz = 1e6, cz = 0.0, Cfa = 0.0, sigma = 0.3, rp = 0.0, mu = 0.8, v0 = 1e-2,
+        Fz_peak = 0.0;
 };
 
 // What one apply computes (T: double for values, Dual for their tangents).
 template <class T>
 struct TireResults {
-  T dFy = T(0.0), dMz = T(0.0), Vx = T(0.0), Vy = T(0.0), Fz = T(0.0), Fy = T(0.0), Mz = T(0.0), deflection = T(0.0);
+  T dFy = T(0.0), dMz = T(0.0), Vx = T(0.0), Vy = T(0.0), Fz = T(0.0), Fy = T(0.0), Mz = T(0.0),
+    deflection = T(0.0);
   T Cfa = T(0.0), sigma = T(0.0);  // at the current load
 };
 
@@ -40,7 +43,7 @@ class Tire : public ForceElement {
   // Results of the last apply:
   double dFy = 0.0, dMz = 0.0, Vx = 0.0, Vy = 0.0, Fz = 0.0, Fy = 0.0, Mz = 0.0, deflection = 0.0;
   double Cfa = 0.0, sigma = 0.0;  // at the current load
-  TireResults<Dual> tangent;       // of the last tangent apply (System::solve_tangents)
+  TireResults<Dual> tangent;      // of the last tangent apply (System::solve_tangents)
 
  private:
   int wheel_, runway_;

@@ -13,17 +13,18 @@
 #include <Eigen/Dense>
 #include <unsupported/Eigen/MatrixFunctions>
 
-#include "fmi2Functions.h"
+#include "check.hpp"
 #include "fmi2/integrator.hpp"
 #include "fmi2/model.hpp"
-#include "check.hpp"
+#include "fmi2Functions.h"
 
 namespace {
 
 int errors_logged = 0;
 std::string last_error;
 
-void logger(fmi2ComponentEnvironment, fmi2String, fmi2Status status, fmi2String, fmi2String message, ...) {
+void logger(fmi2ComponentEnvironment, fmi2String, fmi2Status status, fmi2String, fmi2String message,
+            ...) {
   if (status < fmi2Error) return;
   ++errors_logged;
   char buf[2048];
@@ -43,7 +44,8 @@ unsigned vr_of(const char* name) {
   return ~0u;
 }
 
-const unsigned psi = vr_of("psi"), psi_dot = vr_of("psi_dot"), Fy = vr_of("Fy"), V = vr_of("V"), c3 = vr_of("c3");
+const unsigned psi = vr_of("psi"), psi_dot = vr_of("psi_dot"), Fy = vr_of("Fy"), V = vr_of("V"),
+               c3 = vr_of("c3");
 const std::vector<unsigned> state_vrs{psi, psi_dot, Fy};
 
 void set(fmi2Component c, unsigned vr, double value) {
@@ -58,8 +60,8 @@ std::vector<double> states(fmi2Component c) {
 
 // A Co-Simulation instance initialised at x0 and speed v; tolerance 0 leaves the FMU's default.
 fmi2Component co_simulation(const std::vector<double>& x0, double v, double tolerance = 0) {
-  fmi2Component c = fmi2Instantiate("cs", fmi2CoSimulation, fmubif::model_spec().guid().c_str(), "", &callbacks,
-                                    fmi2False, fmi2False);
+  fmi2Component c = fmi2Instantiate("cs", fmi2CoSimulation, fmubif::model_spec().guid().c_str(), "",
+                                    &callbacks, fmi2False, fmi2False);
   CHECK(c != nullptr);
   CHECK(fmi2SetReal(c, state_vrs.data(), 3, x0.data()) == fmi2OK);  // states have start values
   set(c, V, v);
@@ -71,9 +73,10 @@ fmi2Component co_simulation(const std::vector<double>& x0, double v, double tole
 
 // The Model Exchange interface integrated by the wrapper's own CVODE at rtol 1e-12, over
 // segments (duration, V) with V set in Event Mode between them, as a reference for fmi2DoStep.
-std::vector<double> model_exchange_reference(std::vector<double> x, const std::vector<std::pair<double, double>>& segments) {
-  fmi2Component me = fmi2Instantiate("me", fmi2ModelExchange, fmubif::model_spec().guid().c_str(), "", &callbacks,
-                                     fmi2False, fmi2False);
+std::vector<double> model_exchange_reference(
+    std::vector<double> x, const std::vector<std::pair<double, double>>& segments) {
+  fmi2Component me = fmi2Instantiate("me", fmi2ModelExchange, fmubif::model_spec().guid().c_str(),
+                                     "", &callbacks, fmi2False, fmi2False);
   CHECK(fmi2SetupExperiment(me, fmi2False, 0, 0, fmi2False, 0) == fmi2OK);
   CHECK(fmi2EnterInitializationMode(me) == fmi2OK);
   CHECK(fmi2ExitInitializationMode(me) == fmi2OK);
@@ -81,7 +84,9 @@ std::vector<double> model_exchange_reference(std::vector<double> x, const std::v
   CHECK(fmi2NewDiscreteStates(me, &info) == fmi2OK);
   CHECK(fmi2EnterContinuousTimeMode(me) == fmi2OK);  // fmi2EnterEventMode is called from here only
   auto rhs = [me](const double* y, double* dy) {
-    return fmi2SetContinuousStates(me, y, 3) == fmi2OK && fmi2GetDerivatives(me, dy, 3) == fmi2OK ? 0 : -1;
+    return fmi2SetContinuousStates(me, y, 3) == fmi2OK && fmi2GetDerivatives(me, dy, 3) == fmi2OK
+               ? 0
+               : -1;
   };
   fmubif::Integrator::Options o;
   o.rtol = 1e-12;
@@ -103,9 +108,11 @@ std::vector<double> model_exchange_reference(std::vector<double> x, const std::v
 }
 
 // Largest error over the components, each relative to that component's scale.
-double relative_error(const std::vector<double>& got, const std::vector<double>& want, const std::vector<double>& scale) {
+double relative_error(const std::vector<double>& got, const std::vector<double>& want,
+                      const std::vector<double>& scale) {
   double e = 0;
-  for (std::size_t i = 0; i < got.size(); ++i) e = std::max(e, std::fabs(got[i] - want[i]) / scale[i]);
+  for (std::size_t i = 0; i < got.size(); ++i)
+    e = std::max(e, std::fabs(got[i] - want[i]) / scale[i]);
   return e;
 }
 
@@ -117,9 +124,7 @@ double relative_error(const std::vector<double>& got, const std::vector<double>&
 void closed_form_linear_solution() {
   const double k = 2000, c = 7, e = 0.1, Cfa = 2e4, sigma = 0.3, Iz = 1.0, speed = 3.0;
   Eigen::Matrix3d A;
-  A << 0, 1, 0,
-      -k / Iz, -c / Iz, -e / Iz,
-      Cfa * speed / sigma, Cfa * e / sigma, -speed / sigma;
+  A << 0, 1, 0, -k / Iz, -c / Iz, -e / Iz, Cfa * speed / sigma, Cfa * e / sigma, -speed / sigma;
   const Eigen::Vector3d x0(1e-4, 0, 0);
   // Eigen's scaling and squaring loses ~1e-8 on A as it is (entries from 1 to 7e4); scaled by
   // the nominal values, D^-1 A D is balanced and expm(A t) = D expm(D^-1 A D t) D^-1 exact.
@@ -138,8 +143,12 @@ void closed_form_linear_solution() {
     amplitude = amplitude.cwiseMax(want.back().cwiseAbs());
   }
   double worst = 0;
-  for (int i = 0; i < n; ++i) worst = std::max(worst, ((got[i] - want[i]).cwiseAbs().cwiseQuotient(amplitude)).maxCoeff());
-  std::printf("closed form, linear regime, 2 s in 200 steps: max error %.3g of the amplitude (bound 1e-6)\n", worst);
+  for (int i = 0; i < n; ++i)
+    worst = std::max(worst, ((got[i] - want[i]).cwiseAbs().cwiseQuotient(amplitude)).maxCoeff());
+  std::printf(
+      "closed form, linear regime, 2 s in 200 steps: max error %.3g of the amplitude (bound "
+      "1e-6)\n",
+      worst);
   CHECK(worst < 1e-6);
   fmi2FreeInstance(cs);
 }
@@ -155,10 +164,13 @@ void against_model_exchange() {
     double worst = 0;
     for (int i = 0; i < 20; ++i) {
       CHECK(fmi2DoStep(cs, 0.1 * i, 0.1, fmi2True) == fmi2OK);
-      worst = std::max(worst, relative_error(states(cs), model_exchange_reference(x0, {{0.1 * (i + 1), 3.0}}), scale));
+      worst = std::max(
+          worst,
+          relative_error(states(cs), model_exchange_reference(x0, {{0.1 * (i + 1), 3.0}}), scale));
     }
-    std::printf("CS (tolerance %s) vs ME + CVODE rtol 1e-12, 2 s: max error %.3g of scale (bound %g)\n",
-                tolerance > 0 ? "1e-10" : "default 1e-8", worst, bound);
+    std::printf(
+        "CS (tolerance %s) vs ME + CVODE rtol 1e-12, 2 s: max error %.3g of scale (bound %g)\n",
+        tolerance > 0 ? "1e-10" : "default 1e-8", worst, bound);
     CHECK(worst < bound);
     fmi2FreeInstance(cs);
   }
@@ -185,7 +197,8 @@ void lightly_damped_oscillator() {
   for (const bool tuned : {true, false}) {
     fmubif::Integrator::Options o;
     o.rtol = 1e-8;
-    o.atol = {1e-8 * 1e-2, 1e-8 * 1.0};  // rtol times nominal values 0.01 and 1, as the wrapper does
+    // rtol times nominal values 0.01 and 1, as the wrapper does.
+    o.atol = {1e-8 * 1e-2, 1e-8 * 1.0};
     if (!tuned) {
       o.stability_limit_detection = false;
       o.jacobian_reuse_steps = 51;
@@ -198,10 +211,11 @@ void lightly_damped_oscillator() {
       worst = std::max(worst, std::fabs(y[0] - exact(0.01 * i)) / x0);
     }
     const fmubif::Integrator::Stats s = cvode.stats();
-    std::printf("oscillator, 100 periods (%s): max error %.3g of x0; %ld steps, %ld right-hand sides + %ld in %ld "
-                "Jacobians, %ld error test failures\n",
-                tuned ? "stability limit detection, Jacobian reused" : "CVODE defaults", worst, s.steps, s.rhs_evals,
-                s.jacobian_rhs_evals, s.jacobian_evals, s.error_test_failures);
+    std::printf(
+        "oscillator, 100 periods (%s): max error %.3g of x0; %ld steps, %ld right-hand sides + %ld "
+        "in %ld Jacobians, %ld error test failures\n",
+        tuned ? "stability limit detection, Jacobian reused" : "CVODE defaults", worst, s.steps,
+        s.rhs_evals, s.jacobian_rhs_evals, s.jacobian_evals, s.error_test_failures);
     CHECK(worst < 1e-4);
     if (tuned) CHECK(s.jacobian_evals * 51 < s.steps);
   }
@@ -223,8 +237,10 @@ void parameter_change_between_steps() {
   const std::vector<double> changed = model_exchange_reference(x0, {{1.0, 3.0}, {1.0, 20.0}});
   const std::vector<double> unchanged = model_exchange_reference(x0, {{2.0, 3.0}});
   const double err = relative_error(states(cs), changed, scale);
-  std::printf("V 3 -> 20 m/s at t = 1 s: error %.3g of scale against the reference (bound 1e-6); "
-              "the unchanged run differs by %.3g\n", err, relative_error(unchanged, changed, scale));
+  std::printf(
+      "V 3 -> 20 m/s at t = 1 s: error %.3g of scale against the reference (bound 1e-6); "
+      "the unchanged run differs by %.3g\n",
+      err, relative_error(unchanged, changed, scale));
   CHECK(err < 1e-6);
   CHECK(relative_error(unchanged, changed, scale) > 1e-2);
   fmi2FreeInstance(cs);
@@ -246,12 +262,14 @@ void fmu_state_round_trip() {
   CHECK(fmi2GetRealStatus(cs, fmi2LastSuccessfulTime, &t) == fmi2OK && t == 0.5);
   CHECK(fmi2DoStep(cs, 0.5, 0.5, fmi2False) == fmi2OK);
   const double err = relative_error(states(cs), first, scale);
-  std::printf("FMU state restored at t = 0.5, step redone: %.3g of scale from the first run (bound 1e-7)\n", err);
+  std::printf(
+      "FMU state restored at t = 0.5, step redone: %.3g of scale from the first run (bound 1e-7)\n",
+      err);
   CHECK(err < 1e-7);
 
   // A Model Exchange snapshot does not fit a Co-Simulation instance.
-  fmi2Component me = fmi2Instantiate("me", fmi2ModelExchange, fmubif::model_spec().guid().c_str(), "", &callbacks,
-                                     fmi2False, fmi2False);
+  fmi2Component me = fmi2Instantiate("me", fmi2ModelExchange, fmubif::model_spec().guid().c_str(),
+                                     "", &callbacks, fmi2False, fmi2False);
   fmi2SetupExperiment(me, fmi2False, 0, 0, fmi2False, 0);
   fmi2EnterInitializationMode(me);
   fmi2ExitInitializationMode(me);
@@ -268,8 +286,8 @@ void fmu_state_round_trip() {
 // fmi2DoStep fails with CVODE's flag and message, leaves the states and time at the step's
 // start, and the instance is in the error state until fmi2Reset.
 void failed_integration() {
-  fmi2Component cs = fmi2Instantiate("cs", fmi2CoSimulation, fmubif::model_spec().guid().c_str(), "", &callbacks,
-                                     fmi2False, fmi2False);
+  fmi2Component cs = fmi2Instantiate("cs", fmi2CoSimulation, fmubif::model_spec().guid().c_str(),
+                                     "", &callbacks, fmi2False, fmi2False);
   set(cs, c3, -1e6);
   set(cs, psi_dot, 1.0);
   CHECK(fmi2SetupExperiment(cs, fmi2False, 0, 0, fmi2False, 0) == fmi2OK);
@@ -301,9 +319,11 @@ void mode_rules() {
     return ok;
   };
   errors_logged = 0;
-  fmi2Component cs = fmi2Instantiate("cs", fmi2CoSimulation, guid.c_str(), "", &callbacks, fmi2False, fmi2False);
+  fmi2Component cs =
+      fmi2Instantiate("cs", fmi2CoSimulation, guid.c_str(), "", &callbacks, fmi2False, fmi2False);
   CHECK(refused(fmi2DoStep(cs, 0.0, 0.1, fmi2False)));  // before initialisation
-  CHECK(fmi2SetupExperiment(cs, fmi2True, 0.0, 0.0, fmi2False, 0.0) == fmi2Error);  // tolerance must be > 0
+  // Tolerance must be > 0.
+  CHECK(fmi2SetupExperiment(cs, fmi2True, 0.0, 0.0, fmi2False, 0.0) == fmi2Error);
   errors_logged = 0;
   CHECK(fmi2SetupExperiment(cs, fmi2False, 0.0, 0.0, fmi2False, 0.0) == fmi2OK);
   CHECK(fmi2EnterInitializationMode(cs) == fmi2OK);
@@ -326,7 +346,8 @@ void mode_rules() {
   CHECK(refused(fmi2DoStep(cs, 0.0, -0.1, fmi2False)));
   CHECK(fmi2DoStep(cs, 0.0, 0.1, fmi2False) == fmi2OK);
   CHECK(refused(fmi2DoStep(cs, 0.0, 0.1, fmi2False)));
-  CHECK(fmi2DoStep(cs, 0.1 + 1e-15, 0.1, fmi2False) == fmi2OK);  // round-off in the importer's time is accepted
+  // Round-off in the importer's time is accepted.
+  CHECK(fmi2DoStep(cs, 0.1 + 1e-15, 0.1, fmi2False) == fmi2OK);
 
   // What is not supported says so; the status functions that exist answer.
   const fmi2Integer order = 1;
@@ -351,7 +372,8 @@ void mode_rules() {
   fmi2FreeInstance(cs);
 
   // And Co-Simulation functions on a Model Exchange instance.
-  fmi2Component me = fmi2Instantiate("me", fmi2ModelExchange, guid.c_str(), "", &callbacks, fmi2False, fmi2False);
+  fmi2Component me =
+      fmi2Instantiate("me", fmi2ModelExchange, guid.c_str(), "", &callbacks, fmi2False, fmi2False);
   fmi2SetupExperiment(me, fmi2False, 0, 0, fmi2False, 0);
   fmi2EnterInitializationMode(me);
   fmi2ExitInitializationMode(me);

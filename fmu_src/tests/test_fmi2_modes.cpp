@@ -13,9 +13,9 @@
 #include <string>
 #include <vector>
 
-#include "fmi2Functions.h"
-#include "fmi2/model.hpp"
 #include "check.hpp"
+#include "fmi2/model.hpp"
+#include "fmi2Functions.h"
 
 namespace {
 
@@ -38,12 +38,13 @@ unsigned vr_of(const char* name) {
     if (vars[i].name == name) return i;
   return ~0u;
 }
-const unsigned psi = vr_of("psi"), psi_dot = vr_of("psi_dot"), der_psi = vr_of("der(psi)"), V = vr_of("V"),
-               c3 = vr_of("c3"), Mz = vr_of("Mz");
+const unsigned psi = vr_of("psi"), psi_dot = vr_of("psi_dot"), der_psi = vr_of("der(psi)"),
+               V = vr_of("V"), c3 = vr_of("c3"), Mz = vr_of("Mz");
 
 enum Mode { Inst, Init, Event, Cont, Step, Term, Err };
-const char* const kModeNames[] = {"Instantiated", "Initialization Mode", "Event Mode", "Continuous-Time Mode",
-                                  "Step Complete", "Terminated", "Error"};
+const char* const kModeNames[] = {
+    "Instantiated",  "Initialization Mode", "Event Mode", "Continuous-Time Mode",
+    "Step Complete", "Terminated",          "Error"};
 using Modes = std::set<Mode>;
 
 void set(fmi2Component c, unsigned vr, double value) { fmi2SetReal(c, &vr, 1, &value); }
@@ -51,7 +52,8 @@ void set(fmi2Component c, unsigned vr, double value) { fmi2SetReal(c, &vr, 1, &v
 // A fresh instance of `type` in `mode`. The Co-Simulation Error state comes from a failed step:
 // negative cubic damping at psi_dot = 1 rad/s blows up within microseconds.
 fmi2Component in_mode(fmi2Type type, Mode mode) {
-  fmi2Component c = fmi2Instantiate("modes", type, fmubif::model_spec().guid().c_str(), "", &callbacks, fmi2False, fmi2False);
+  fmi2Component c = fmi2Instantiate("modes", type, fmubif::model_spec().guid().c_str(), "",
+                                    &callbacks, fmi2False, fmi2False);
   CHECK(c != nullptr);
   if (mode == Err) set(c, c3, -1e6), set(c, psi_dot, 1.0);
   if (mode == Inst) return c;
@@ -74,8 +76,9 @@ fmi2Component in_mode(fmi2Type type, Mode mode) {
 }
 
 bool refused_by_state_machine(fmi2Status s) {
-  return s == fmi2Error && (log_text.find(" is not allowed in ") != std::string::npos ||
-                            log_text.find(" function; this instance was instantiated for ") != std::string::npos);
+  return s == fmi2Error &&
+         (log_text.find(" is not allowed in ") != std::string::npos ||
+          log_text.find(" function; this instance was instantiated for ") != std::string::npos);
 }
 
 // Whether the instance is still in `mode`: calls that tell the modes apart.
@@ -92,7 +95,8 @@ bool still_in(fmi2Component c, fmi2Type type, Mode mode) {
     case Cont: return fmi2CompletedIntegratorStep(c, fmi2True, &b1, &b2) == fmi2OK;
     case Step: return fmi2DoStep(c, 0.0, 0.01, fmi2True) == fmi2OK;
     case Term:
-      return fmi2Terminate(c) == fmi2Error && fmi2GetDirectionalDerivative(c, &der_psi, 1, &psi, 1, &seed, &out) == fmi2OK &&
+      return fmi2Terminate(c) == fmi2Error &&
+             fmi2GetDirectionalDerivative(c, &der_psi, 1, &psi, 1, &seed, &out) == fmi2OK &&
              (type == fmi2CoSimulation || fmi2GetContinuousStates(c, x, 3) == fmi2OK);
     case Err:
       return fmi2GetRealStatus(c, fmi2LastSuccessfulTime, &t) == fmi2OK &&
@@ -104,8 +108,8 @@ bool still_in(fmi2Component c, fmi2Type type, Mode mode) {
 struct Call {
   const char* name;
   std::function<fmi2Status(fmi2Component)> call;
-  Modes me, cs;            // where the standard allows it; empty: not of that interface
-  bool supported = true;   // false: allowed, but answered with an error (not provided)
+  Modes me, cs;           // where the standard allows it; empty: not of that interface
+  bool supported = true;  // false: allowed, but answered with an error (not provided)
 };
 
 // fmi2GetFMUstate, then `use` on the state, then fmi2FreeFMUstate.
@@ -130,22 +134,47 @@ std::vector<Call> calls() {
   static fmi2String text;
   static std::vector<fmi2Byte> bytes;
   return {
-      {"fmi2SetDebugLogging", [](fmi2Component c) { return fmi2SetDebugLogging(c, fmi2False, 0, nullptr); }, all_me, all_cs},
-      {"fmi2SetupExperiment", [](fmi2Component c) { return fmi2SetupExperiment(c, fmi2False, 0, 0, fmi2False, 0); }, {Inst}, {Inst}},
+      {"fmi2SetDebugLogging",
+       [](fmi2Component c) { return fmi2SetDebugLogging(c, fmi2False, 0, nullptr); }, all_me,
+       all_cs},
+      {"fmi2SetupExperiment",
+       [](fmi2Component c) { return fmi2SetupExperiment(c, fmi2False, 0, 0, fmi2False, 0); },
+       {Inst},
+       {Inst}},
       {"fmi2EnterInitializationMode", fmi2EnterInitializationMode, {Inst}, {Inst}},
       {"fmi2ExitInitializationMode", fmi2ExitInitializationMode, {Init}, {Init}},
       {"fmi2Terminate", fmi2Terminate, {Event, Cont}, {Step}},
       {"fmi2Reset", fmi2Reset, all_me, all_cs},
       {"fmi2GetReal", [](fmi2Component c) { return fmi2GetReal(c, &psi, 1, x); }, get_me, get_cs},
-      {"fmi2GetInteger", [](fmi2Component c) { return fmi2GetInteger(c, nullptr, 0, nullptr); }, get_me, get_cs},
-      {"fmi2GetBoolean", [](fmi2Component c) { return fmi2GetBoolean(c, nullptr, 0, nullptr); }, get_me, get_cs},
-      {"fmi2GetString", [](fmi2Component c) { return fmi2GetString(c, nullptr, 0, nullptr); }, get_me, get_cs},
-      {"fmi2SetReal", [](fmi2Component c) { return fmi2SetReal(c, nullptr, 0, nullptr); }, {Inst, Init, Event, Cont}, {Inst, Init, Step}},
-      {"fmi2SetInteger", [](fmi2Component c) { return fmi2SetInteger(c, nullptr, 0, nullptr); }, {Inst, Init, Event}, {Inst, Init, Step}},
-      {"fmi2SetBoolean", [](fmi2Component c) { return fmi2SetBoolean(c, nullptr, 0, nullptr); }, {Inst, Init, Event}, {Inst, Init, Step}},
-      {"fmi2SetString", [](fmi2Component c) { return fmi2SetString(c, nullptr, 0, nullptr); }, {Inst, Init, Event}, {Inst, Init, Step}},
-      {"fmi2GetFMUstate", [](fmi2Component c) { return with_state(c, [](fmi2FMUstate) { return fmi2OK; }); }, all_me, all_cs},
-      {"fmi2SetFMUstate", [](fmi2Component c) { return with_state(c, [c](fmi2FMUstate s) { return fmi2SetFMUstate(c, s); }); },
+      {"fmi2GetInteger", [](fmi2Component c) { return fmi2GetInteger(c, nullptr, 0, nullptr); },
+       get_me, get_cs},
+      {"fmi2GetBoolean", [](fmi2Component c) { return fmi2GetBoolean(c, nullptr, 0, nullptr); },
+       get_me, get_cs},
+      {"fmi2GetString", [](fmi2Component c) { return fmi2GetString(c, nullptr, 0, nullptr); },
+       get_me, get_cs},
+      {"fmi2SetReal",
+       [](fmi2Component c) { return fmi2SetReal(c, nullptr, 0, nullptr); },
+       {Inst, Init, Event, Cont},
+       {Inst, Init, Step}},
+      {"fmi2SetInteger",
+       [](fmi2Component c) { return fmi2SetInteger(c, nullptr, 0, nullptr); },
+       {Inst, Init, Event},
+       {Inst, Init, Step}},
+      {"fmi2SetBoolean",
+       [](fmi2Component c) { return fmi2SetBoolean(c, nullptr, 0, nullptr); },
+       {Inst, Init, Event},
+       {Inst, Init, Step}},
+      {"fmi2SetString",
+       [](fmi2Component c) { return fmi2SetString(c, nullptr, 0, nullptr); },
+       {Inst, Init, Event},
+       {Inst, Init, Step}},
+      {"fmi2GetFMUstate",
+       [](fmi2Component c) { return with_state(c, [](fmi2FMUstate) { return fmi2OK; }); }, all_me,
+       all_cs},
+      {"fmi2SetFMUstate",
+       [](fmi2Component c) {
+         return with_state(c, [c](fmi2FMUstate s) { return fmi2SetFMUstate(c, s); });
+       },
        all_me, all_cs},
       {"fmi2FreeFMUstate",
        [](fmi2Component c) {
@@ -187,39 +216,85 @@ std::vector<Call> calls() {
        all_me, all_cs},
       // The Error state allows getters for diagnosis; fmubif computes nothing there.
       {"fmi2GetDirectionalDerivative",
-       [](fmi2Component c) { return fmi2GetDirectionalDerivative(c, &der_psi, 1, &psi, 1, &seed, x); },
-       {Init, Event, Cont, Term}, {Init, Step, Term}},
+       [](fmi2Component c) {
+         return fmi2GetDirectionalDerivative(c, &der_psi, 1, &psi, 1, &seed, x);
+       },
+       {Init, Event, Cont, Term},
+       {Init, Step, Term}},
       // Model Exchange
       {"fmi2EnterEventMode", fmi2EnterEventMode, {Cont}, {}},
-      {"fmi2NewDiscreteStates", [](fmi2Component c) { return fmi2NewDiscreteStates(c, &info); }, {Event}, {}},
+      {"fmi2NewDiscreteStates",
+       [](fmi2Component c) { return fmi2NewDiscreteStates(c, &info); },
+       {Event},
+       {}},
       {"fmi2EnterContinuousTimeMode", fmi2EnterContinuousTimeMode, {Event}, {}},
-      {"fmi2CompletedIntegratorStep", [](fmi2Component c) { return fmi2CompletedIntegratorStep(c, fmi2True, &b1, &b2); }, {Cont}, {}},
+      {"fmi2CompletedIntegratorStep",
+       [](fmi2Component c) { return fmi2CompletedIntegratorStep(c, fmi2True, &b1, &b2); },
+       {Cont},
+       {}},
       {"fmi2SetTime", [](fmi2Component c) { return fmi2SetTime(c, 0.0); }, {Event, Cont}, {}},
       {"fmi2SetContinuousStates",
        [](fmi2Component c) {
          const double y[3] = {0.01, 0.0, 0.0};
          return fmi2SetContinuousStates(c, y, 3);
        },
-       {Cont}, {}},
-      {"fmi2GetDerivatives", [](fmi2Component c) { return fmi2GetDerivatives(c, x, 3); }, {Init, Event, Cont, Term}, {}},
-      {"fmi2GetEventIndicators", [](fmi2Component c) { return fmi2GetEventIndicators(c, nullptr, 0); }, {Init, Event, Cont, Term}, {}},
-      {"fmi2GetContinuousStates", [](fmi2Component c) { return fmi2GetContinuousStates(c, x, 3); }, get_me, {}},
-      {"fmi2GetNominalsOfContinuousStates", [](fmi2Component c) { return fmi2GetNominalsOfContinuousStates(c, x, 3); },
-       {Inst, Event, Cont, Term, Err}, {}},
+       {Cont},
+       {}},
+      {"fmi2GetDerivatives",
+       [](fmi2Component c) { return fmi2GetDerivatives(c, x, 3); },
+       {Init, Event, Cont, Term},
+       {}},
+      {"fmi2GetEventIndicators",
+       [](fmi2Component c) { return fmi2GetEventIndicators(c, nullptr, 0); },
+       {Init, Event, Cont, Term},
+       {}},
+      {"fmi2GetContinuousStates",
+       [](fmi2Component c) { return fmi2GetContinuousStates(c, x, 3); },
+       get_me,
+       {}},
+      {"fmi2GetNominalsOfContinuousStates",
+       [](fmi2Component c) { return fmi2GetNominalsOfContinuousStates(c, x, 3); },
+       {Inst, Event, Cont, Term, Err},
+       {}},
       // Co-Simulation (stepInProgress never occurs: fmi2DoStep is synchronous)
       {"fmi2SetRealInputDerivatives",
-       [](fmi2Component c) { return fmi2SetRealInputDerivatives(c, &V, 1, &order, &seed); }, {}, {Inst, Init, Step}, false},
+       [](fmi2Component c) { return fmi2SetRealInputDerivatives(c, &V, 1, &order, &seed); },
+       {},
+       {Inst, Init, Step},
+       false},
       {"fmi2GetRealOutputDerivatives",
-       [](fmi2Component c) { return fmi2GetRealOutputDerivatives(c, &psi, 1, &order, x); }, {}, {Step, Term, Err}, false},
-      {"fmi2DoStep", [](fmi2Component c) { return fmi2DoStep(c, 0.0, 0.01, fmi2True); }, {}, {Step}},
+       [](fmi2Component c) { return fmi2GetRealOutputDerivatives(c, &psi, 1, &order, x); },
+       {},
+       {Step, Term, Err},
+       false},
+      {"fmi2DoStep",
+       [](fmi2Component c) { return fmi2DoStep(c, 0.0, 0.01, fmi2True); },
+       {},
+       {Step}},
       {"fmi2CancelStep", fmi2CancelStep, {}, all_cs, false},
-      {"fmi2GetStatus", [](fmi2Component c) { return fmi2GetStatus(c, fmi2DoStepStatus, &status); }, {}, {Step, Term, Err}, false},
-      {"fmi2GetRealStatus", [](fmi2Component c) { return fmi2GetRealStatus(c, fmi2LastSuccessfulTime, &t); }, {}, {Step, Term, Err}},
-      {"fmi2GetIntegerStatus", [](fmi2Component c) { return fmi2GetIntegerStatus(c, fmi2DoStepStatus, &integer); }, {},
-       {Step, Term, Err}, false},
-      {"fmi2GetBooleanStatus", [](fmi2Component c) { return fmi2GetBooleanStatus(c, fmi2Terminated, &b1); }, {}, {Step, Term, Err}},
-      {"fmi2GetStringStatus", [](fmi2Component c) { return fmi2GetStringStatus(c, fmi2PendingStatus, &text); }, {},
-       {Step, Term, Err}, false},
+      {"fmi2GetStatus",
+       [](fmi2Component c) { return fmi2GetStatus(c, fmi2DoStepStatus, &status); },
+       {},
+       {Step, Term, Err},
+       false},
+      {"fmi2GetRealStatus",
+       [](fmi2Component c) { return fmi2GetRealStatus(c, fmi2LastSuccessfulTime, &t); },
+       {},
+       {Step, Term, Err}},
+      {"fmi2GetIntegerStatus",
+       [](fmi2Component c) { return fmi2GetIntegerStatus(c, fmi2DoStepStatus, &integer); },
+       {},
+       {Step, Term, Err},
+       false},
+      {"fmi2GetBooleanStatus",
+       [](fmi2Component c) { return fmi2GetBooleanStatus(c, fmi2Terminated, &b1); },
+       {},
+       {Step, Term, Err}},
+      {"fmi2GetStringStatus",
+       [](fmi2Component c) { return fmi2GetStringStatus(c, fmi2PendingStatus, &text); },
+       {},
+       {Step, Term, Err},
+       false},
   };
 }
 
@@ -237,7 +312,8 @@ void table(fmi2Type type, const std::vector<Mode>& modes) {
       const bool refused = refused_by_state_machine(s);
       if (refused == expected || (expected && call.supported && s == fmi2Error)) {
         std::printf("%s in %s (%s): status %d, expected %s; log: %s", call.name, kModeNames[mode],
-                    type == fmi2ModelExchange ? "ME" : "CS", s, expected ? "allowed" : "refused", log_text.c_str());
+                    type == fmi2ModelExchange ? "ME" : "CS", s, expected ? "allowed" : "refused",
+                    log_text.c_str());
         CHECK(false);
       }
       if (refused && !still_in(c, type, mode)) {
@@ -248,8 +324,8 @@ void table(fmi2Type type, const std::vector<Mode>& modes) {
       ++checked;
     }
   }
-  std::printf("%s: %d calls checked against the standard's table\n", type == fmi2ModelExchange ? "Model Exchange" : "Co-Simulation",
-              checked);
+  std::printf("%s: %d calls checked against the standard's table\n",
+              type == fmi2ModelExchange ? "Model Exchange" : "Co-Simulation", checked);
 }
 
 // fmi2GetReal before initialisation is refused (a calculated value does not exist yet, no
@@ -270,7 +346,8 @@ void reading() {
   CHECK(fmi2GetReal(c, &der_psi, 1, &value) == fmi2OK && value == 0.0);  // der(psi) = psi_dot = 0
   CHECK(fmi2GetReal(c, &psi, 1, &value) == fmi2OK && value == 0.05);
   log_text.clear();
-  CHECK(fmi2GetReal(c, &V, 1, &value) == fmi2Error);  // a parameter: not among the Initialization Mode's readable
+  // A parameter: not among the Initialization Mode's readable.
+  CHECK(fmi2GetReal(c, &V, 1, &value) == fmi2Error);
   CHECK(log_text.find("readable in Initialization Mode") != std::string::npos);
   fmi2FreeInstance(c);
 }
@@ -283,15 +360,17 @@ void setting() {
     Mode mode;
     bool ok;
   };
-  const Case cases[] = {{psi, Inst, true},  {psi, Init, true},  {psi, Event, false}, {psi, Cont, false},
-                        {V, Inst, true},    {V, Init, true},    {V, Event, true},    {V, Cont, false},
-                        {Mz, Inst, false},  {Mz, Init, false},  {Mz, Event, false},  {der_psi, Cont, false}};
+  const Case cases[] = {{psi, Inst, true},  {psi, Init, true},  {psi, Event, false},
+                        {psi, Cont, false}, {V, Inst, true},    {V, Init, true},
+                        {V, Event, true},   {V, Cont, false},   {Mz, Inst, false},
+                        {Mz, Init, false},  {Mz, Event, false}, {der_psi, Cont, false}};
   for (const Case& k : cases) {
     fmi2Component c = in_mode(fmi2ModelExchange, k.mode);
     const double value = 0.5;
     const fmi2Status s = fmi2SetReal(c, &k.vr, 1, &value);
     if ((s == fmi2OK) != k.ok) {
-      std::printf("fmi2SetReal of %s in %s: status %d\n", fmubif::model_spec().variables[k.vr].name.c_str(), kModeNames[k.mode], s);
+      std::printf("fmi2SetReal of %s in %s: status %d\n",
+                  fmubif::model_spec().variables[k.vr].name.c_str(), kModeNames[k.mode], s);
       CHECK(false);
     }
     fmi2FreeInstance(c);

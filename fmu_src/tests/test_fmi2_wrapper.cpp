@@ -6,9 +6,9 @@
 #include <string>
 #include <vector>
 
-#include "fmi2Functions.h"
-#include "fmi2/model.hpp"
 #include "check.hpp"
+#include "fmi2/model.hpp"
+#include "fmi2Functions.h"
 
 namespace {
 
@@ -30,9 +30,11 @@ unsigned vr_of(const char* name) {
 int main() {
   const fmubif::ModelSpec& spec = fmubif::model_spec();
   fmi2CallbackFunctions cb{logger, nullptr, nullptr, nullptr, nullptr};
-  fmi2Component c = fmi2Instantiate("t", fmi2ModelExchange, spec.guid().c_str(), "", &cb, fmi2False, fmi2False);
+  fmi2Component c =
+      fmi2Instantiate("t", fmi2ModelExchange, spec.guid().c_str(), "", &cb, fmi2False, fmi2False);
   CHECK(c != nullptr);
-  CHECK(fmi2Instantiate("t", fmi2ModelExchange, "{wrong}", "", &cb, fmi2False, fmi2False) == nullptr);
+  CHECK(fmi2Instantiate("t", fmi2ModelExchange, "{wrong}", "", &cb, fmi2False, fmi2False) ==
+        nullptr);
 
   const fmi2ValueReference V = vr_of("V");
   double v = 12.0;
@@ -69,9 +71,12 @@ int main() {
   const double k = 2000, cc = 7, e = 0.1, Cfa = 2e4, sigma = 0.3, I = 1.0, speed = 20.0;
   CHECK_CLOSE(dx[0], x[1], 1e-15, 0);
   CHECK_CLOSE(dx[1], (-k * x[0] - cc * x[1] - e * x[2]) / I, 1e-14, 0);
-  CHECK_CLOSE(dx[2], (Cfa * (speed * std::sin(x[0]) + e * x[1]) - speed * std::cos(x[0]) * x[2]) / sigma, 1e-14, 0);
+  CHECK_CLOSE(dx[2],
+              (Cfa * (speed * std::sin(x[0]) + e * x[1]) - speed * std::cos(x[0]) * x[2]) / sigma,
+              1e-14, 0);
 
-  // Directional derivatives: every column of d(der)/d(states, V input-like) against central differences.
+  // Directional derivatives: every column of d(der)/d(states, V input-like) against
+  // central differences.
   const auto states = spec.states();
   const auto ders = spec.derivatives();
   for (unsigned j = 0; j < 3; ++j) {

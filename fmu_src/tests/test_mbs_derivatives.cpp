@@ -17,8 +17,8 @@
 // they were; the JacobianCache serves a subset of a stored Jacobian and expires on any change.
 #include <cstdio>
 #include <cstdlib>
-#include <string>
 #include <functional>
+#include <string>
 #include <vector>
 
 #include "check.hpp"
@@ -32,10 +32,10 @@ namespace {
 // A parameter direction: seed lane `lane` of it, or move it by h (for the differences).
 struct ParamDirection {
   const char* name;
-  std::function<void(int lane)> seed;      // sets the seed of lane `lane` to 1
-  std::function<void()> clear;             // clears the seeds
-  std::function<void(double h)> move;      // value += h
-  double scale;                            // typical size (step = 1e-5 scale)
+  std::function<void(int lane)> seed;  // sets the seed of lane `lane` to 1
+  std::function<void()> clear;         // clears the seeds
+  std::function<void(double h)> move;  // value += h
+  double scale;                        // typical size (step = 1e-5 scale)
 };
 
 std::string fmt(const Eigen::MatrixXd& m) {
@@ -60,7 +60,8 @@ struct Extra {
 };
 
 template <class Model>
-void check_model(const char* name, const std::vector<Eigen::VectorXd>& xs, const std::vector<Eigen::VectorXd>& xds,
+void check_model(const char* name, const std::vector<Eigen::VectorXd>& xs,
+                 const std::vector<Eigen::VectorXd>& xds,
                  std::function<std::vector<ParamDirection>(Model&)> params,
                  std::function<std::vector<Extra>(Model&)> extras = {}) {
   System s;
@@ -68,7 +69,8 @@ void check_model(const char* name, const std::vector<Eigen::VectorXd>& xs, const
   const int ni = s.n_independent();
   std::vector<ParamDirection> ps = params(m);
   std::vector<Extra> es = extras ? extras(m) : std::vector<Extra>{};
-  const int np = static_cast<int>(ps.size()), nd = 2 * ni + np, ne = static_cast<int>(es.size()), nout = ni + ne;
+  const int np = static_cast<int>(ps.size()), nd = 2 * ni + np, ne = static_cast<int>(es.size()),
+            nout = ni + ne;
   double worst = 0.0, raw = 0.0, lanes_vs_single = 0.0;
   int worst_col = -1;
   for (std::size_t st = 0; st < xs.size(); ++st) {
@@ -93,7 +95,8 @@ void check_model(const char* name, const std::vector<Eigen::VectorXd>& xs, const
       CHECK(s.q() == q0 && s.qdd() == qdd0);
       for (auto& p : ps) p.clear();
       exact.block(0, first, ni, L) = dxdd;
-      for (int e = 0; e < ne; ++e) exact.block(ni + e, first, 1, L) = es[e].tangent().head(L).transpose();
+      for (int e = 0; e < ne; ++e)
+        exact.block(ni + e, first, 1, L) = es[e].tangent().head(L).transpose();
     }
     // one lane at a time (the first direction of each kind)
     for (int j : {0, ni, nd - 1}) {
@@ -104,8 +107,9 @@ void check_model(const char* name, const std::vector<Eigen::VectorXd>& xs, const
       xdd_at(s, x, xd);
       CHECK(s.solve_tangents(dx, dxd, dxdd).ok);
       for (auto& p : ps) p.clear();
-      lanes_vs_single = std::max(lanes_vs_single, (dxdd.col(0) - exact.col(j).head(ni)).cwiseAbs().maxCoeff() /
-                                                      std::max(1e-300, exact.col(j).head(ni).cwiseAbs().maxCoeff()));
+      lanes_vs_single = std::max(lanes_vs_single,
+                                 (dxdd.col(0) - exact.col(j).head(ni)).cwiseAbs().maxCoeff() /
+                                     std::max(1e-300, exact.col(j).head(ni).cwiseAbs().maxCoeff()));
     }
     // central differences, fourth order: (-f(2h) + 8 f(h) - 8 f(-h) + f(-2h)) / 12h
     Eigen::MatrixXd fd(nout, nd);
@@ -138,10 +142,14 @@ void check_model(const char* name, const std::vector<Eigen::VectorXd>& xs, const
         // the differences' own round-off, 10 eps |f| / h, is allowed on top (it bounds the noise
         // of a column that vanishes next to large values, e.g. the tire's dFy w.r.t. an angle)
         const double noise = 10 * 2.2e-16 * f0.segment(r0, nr).cwiseAbs().maxCoeff() / steps(j);
-        const double e = std::max(0.0, (exact.block(r0, j, nr, 1) - fd.block(r0, j, nr, 1)).cwiseAbs().maxCoeff() - noise) /
-                         std::max(floor, fd.block(r0, j, nr, 1).cwiseAbs().maxCoeff());
-        const double e_raw = (exact.block(r0, j, nr, 1) - fd.block(r0, j, nr, 1)).cwiseAbs().maxCoeff() /
-                             std::max(floor, fd.block(r0, j, nr, 1).cwiseAbs().maxCoeff());
+        const double e =
+            std::max(0.0,
+                     (exact.block(r0, j, nr, 1) - fd.block(r0, j, nr, 1)).cwiseAbs().maxCoeff() -
+                         noise) /
+            std::max(floor, fd.block(r0, j, nr, 1).cwiseAbs().maxCoeff());
+        const double e_raw =
+            (exact.block(r0, j, nr, 1) - fd.block(r0, j, nr, 1)).cwiseAbs().maxCoeff() /
+            std::max(floor, fd.block(r0, j, nr, 1).cwiseAbs().maxCoeff());
         raw = std::max(raw, e_raw);
         if (e > worst) worst = e, worst_col = j;
         if (e > 1e-6 && std::getenv("DEBUG_TANGENTS"))
@@ -150,9 +158,12 @@ void check_model(const char* name, const std::vector<Eigen::VectorXd>& xs, const
       }
     }
   }
-  std::printf("%s: %d states x %d directions (%d x, %d xd, %d parameters), %d outputs: worst column relative to "
-              "central differences %.1e, beyond their round-off %.1e (column %d); one lane vs all lanes %.1e\n",
-              name, static_cast<int>(xs.size()), nd, ni, ni, np, nout, raw, worst, worst_col, lanes_vs_single);
+  std::printf(
+      "%s: %d states x %d directions (%d x, %d xd, %d parameters), %d outputs: worst column "
+      "relative to central differences %.1e, beyond their round-off %.1e (column %d); one lane vs "
+      "all lanes %.1e\n",
+      name, static_cast<int>(xs.size()), nd, ni, ni, np, nout, raw, worst, worst_col,
+      lanes_vs_single);
   CHECK(worst < 1e-6);
   CHECK(lanes_vs_single < 1e-13);
 }
@@ -171,32 +182,40 @@ int main() {
   using fmubif_test::FlexiblePendulum;
   using fmubif_test::SliderCrank;
   check_model<DoublePendulum>(
-      "double pendulum", {vec({0.7, -0.4}), vec({-1.2, 2.0}), vec({0.1, 0.05})}, {vec({1.5, -2.0}), vec({0.0, 3.0}), vec({-0.5, 0.2})},
-      [](DoublePendulum& m) {
+      "double pendulum", {vec({0.7, -0.4}), vec({-1.2, 2.0}), vec({0.1, 0.05})},
+      {vec({1.5, -2.0}), vec({0.0, 3.0}), vec({-0.5, 0.2})}, [](DoublePendulum& m) {
         auto& k = static_cast<LinearSpringDamper&>(m.spring->law());
         return std::vector<ParamDirection>{
-            {"elbow k", [&k](int l) { k.k.d(l) = 1.0; }, [&k] { k.k.d.setZero(); }, [&k](double h) { k.k.v += h; }, 20.0},
-            {"elbow c", [&k](int l) { k.c.d(l) = 1.0; }, [&k] { k.c.d.setZero(); }, [&k](double h) { k.c.v += h; }, 1.0},
+            {"elbow k", [&k](int l) { k.k.d(l) = 1.0; }, [&k] { k.k.d.setZero(); },
+             [&k](double h) { k.k.v += h; }, 20.0},
+            {"elbow c", [&k](int l) { k.c.d(l) = 1.0; }, [&k] { k.c.d.setZero(); },
+             [&k](double h) { k.c.v += h; }, 1.0},
             {"push Fx", [&m](int l) { m.push->F.d(0, l) = 1.0; }, [&m] { m.push->F.d.setZero(); },
              [&m](double h) { m.push->F.v(0) += h; }, 3.0}};
       });
   check_model<SliderCrank>(
-      "slider-crank", {vec({0.3}), vec({2.0}), vec({-1.0})}, {vec({2.5}), vec({-4.0}), vec({0.05})}, [](SliderCrank& m) {
+      "slider-crank", {vec({0.3}), vec({2.0}), vec({-1.0})}, {vec({2.5}), vec({-4.0}), vec({0.05})},
+      [](SliderCrank& m) {
         auto& d = static_cast<ShimmyDamperLaw&>(m.damper->law());
         auto& k = static_cast<LinearSpringDamper&>(m.spring->law());
         return std::vector<ParamDirection>{
-            {"damper c2", [&d](int l) { d.c2.d(l) = 1.0; }, [&d] { d.c2.d.setZero(); }, [&d](double h) { d.c2.v += h; }, 1.0},
-            {"damper w0", [&d](int l) { d.w0.d(l) = 1.0; }, [&d] { d.w0.d.setZero(); }, [&d](double h) { d.w0.v += h; }, 0.5},
-            {"spring k", [&k](int l) { k.k.d(l) = 1.0; }, [&k] { k.k.d.setZero(); }, [&k](double h) { k.k.v += h; }, 150.0}};
+            {"damper c2", [&d](int l) { d.c2.d(l) = 1.0; }, [&d] { d.c2.d.setZero(); },
+             [&d](double h) { d.c2.v += h; }, 1.0},
+            {"damper w0", [&d](int l) { d.w0.d(l) = 1.0; }, [&d] { d.w0.d.setZero(); },
+             [&d](double h) { d.w0.v += h; }, 0.5},
+            {"spring k", [&k](int l) { k.k.d(l) = 1.0; }, [&k] { k.k.d.setZero(); },
+             [&k](double h) { k.k.v += h; }, 150.0}};
       });
   check_model<FlexiblePendulum>(
       "flexible pendulum",
-      {vec({0.5, 0.01, -0.004, 0.002, 0.001, -0.003, 0.002, 0.001}), vec({-0.8, -0.005, 0.002, 0.0, 0.001, 0.002, -0.001, 0.0}),
+      {vec({0.5, 0.01, -0.004, 0.002, 0.001, -0.003, 0.002, 0.001}),
+       vec({-0.8, -0.005, 0.002, 0.0, 0.001, 0.002, -0.001, 0.0}),
        vec({0.05, 0, 0, 0, 0, 0, 0, 0})},
-      {vec({1.0, 0.1, -0.05, 0.02, 0.01, 0.03, -0.02, 0.01}), vec({-2.0, 0.0, 0.05, 0.0, -0.02, 0.0, 0.01, 0.0}),
-       vec({0.0, 0, 0, 0, 0, 0, 0, 0})},
+      {vec({1.0, 0.1, -0.05, 0.02, 0.01, 0.03, -0.02, 0.01}),
+       vec({-2.0, 0.0, 0.05, 0.0, -0.02, 0.0, 0.01, 0.0}), vec({0.0, 0, 0, 0, 0, 0, 0, 0})},
       [](FlexiblePendulum& m) {
-        return std::vector<ParamDirection>{{"push Fy", [&m](int l) { m.push->F.d(1, l) = 1.0; }, [&m] { m.push->F.d.setZero(); },
+        return std::vector<ParamDirection>{{"push Fy", [&m](int l) { m.push->F.d(1, l) = 1.0; },
+                                            [&m] { m.push->F.d.setZero(); },
                                             [&m](double h) { m.push->F.v(1) += h; }, 2.0}};
       });
   using fmubif_test::TiredWheel;
@@ -208,15 +227,20 @@ int main() {
         t->Fy_state = 150.0;
         t->Mz_state = -8.0;
         return std::vector<ParamDirection>{
-            {"Fy state", [t](int l) { t->Fy_state.d(l) = 1.0; }, [t] { t->Fy_state.d.setZero(); }, [t](double h) { t->Fy_state.v += h; }, 150.0},
-            {"Mz state", [t](int l) { t->Mz_state.d(l) = 1.0; }, [t] { t->Mz_state.d.setZero(); }, [t](double h) { t->Mz_state.v += h; }, 10.0},
-            {"Cfa", [t](int l) { t->par.Cfa.d(l) = 1.0; }, [t] { t->par.Cfa.d.setZero(); }, [t](double h) { t->par.Cfa.v += h; }, 3e4},
-            {"kz", [t](int l) { t->par.kz.d(l) = 1.0; }, [t] { t->par.kz.d.setZero(); }, [t](double h) { t->par.kz.v += h; }, 2e5}};
+            {"Fy state", [t](int l) { t->Fy_state.d(l) = 1.0; }, [t] { t->Fy_state.d.setZero(); },
+             [t](double h) { t->Fy_state.v += h; }, 150.0},
+            {"Mz state", [t](int l) { t->Mz_state.d(l) = 1.0; }, [t] { t->Mz_state.d.setZero(); },
+             [t](double h) { t->Mz_state.v += h; }, 10.0},
+            {"Cfa", [t](int l) { t->par.Cfa.d(l) = 1.0; }, [t] { t->par.Cfa.d.setZero(); },
+             [t](double h) { t->par.Cfa.v += h; }, 3e4},
+            {"kz", [t](int l) { t->par.kz.d(l) = 1.0; }, [t] { t->par.kz.d.setZero(); },
+             [t](double h) { t->par.kz.v += h; }, 2e5}};
       },
       [](TiredWheel& m) {
         Tire* t = m.tire;
-        return std::vector<Extra>{{[t] { return t->dFy; }, [t] { return Lanes(t->tangent.dFy.derivatives()); }},
-                                  {[t] { return t->dMz; }, [t] { return Lanes(t->tangent.dMz.derivatives()); }}};
+        return std::vector<Extra>{
+            {[t] { return t->dFy; }, [t] { return Lanes(t->tangent.dFy.derivatives()); }},
+            {[t] { return t->dMz; }, [t] { return Lanes(t->tangent.dMz.derivatives()); }}};
       });
   // The cache a model serves one-direction FMI calls from: J seed for a subset, invalid on change.
   fmubif::JacobianCache cache;
@@ -226,8 +250,10 @@ int main() {
   cache.store(values, {0, 1}, {2, 3}, J);
   double seed = 0.5, out[2];
   unsigned missing = 0;
-  CHECK(cache.valid(values) && cache.apply({1}, &seed, {3, 2}, out, missing) && out[0] == 2.0 && out[1] == 1.0);
-  CHECK(!cache.apply({2}, &seed, {3}, out, missing) && missing == 2);  // names what it does not cover
+  CHECK(cache.valid(values) && cache.apply({1}, &seed, {3, 2}, out, missing) && out[0] == 2.0 &&
+        out[1] == 1.0);
+  // Names what it does not cover.
+  CHECK(!cache.apply({2}, &seed, {3}, out, missing) && missing == 2);
   values[0] += 1e-12;
   CHECK(!cache.valid(values));
   return fmubif_test::report("mbs_derivatives");

@@ -25,20 +25,22 @@ namespace {
 const double L = 1.0;
 const Material steel = Material::isotropic(2.1e11, 0.3, 7850.0);
 
-BeamMesh cantilever(const Section& s, int n, const Vec3& dir = Vec3::UnitX(), const Vec3& up = Vec3::UnitZ()) {
+BeamMesh cantilever(const Section& s, int n, const Vec3& dir = Vec3::UnitX(),
+                    const Vec3& up = Vec3::UnitZ()) {
   BeamMesh mesh;
   mesh.add_line(mesh.add_node(Vec3::Zero()), L * dir, n, s, steel, up);
   return mesh;
 }
 
 struct Modes {
-  Eigen::VectorXd f;     // Hz, ascending
-  Eigen::MatrixXd phi;   // columns over the free dofs
+  Eigen::VectorXd f;    // Hz, ascending
+  Eigen::MatrixXd phi;  // columns over the free dofs
 };
 
 Modes clamped_modes(const BeamMesh& mesh) {
   const std::vector<int> free = complement(mesh.n_dof(), node_dofs({0}));
-  const Eigen::MatrixXd K = submatrix(mesh.stiffness(), free, free), M = submatrix(mesh.mass(), free, free);
+  const Eigen::MatrixXd K = submatrix(mesh.stiffness(), free, free),
+                        M = submatrix(mesh.mass(), free, free);
   Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> es(K, M);
   return {es.eigenvalues().cwiseMax(0.0).cwiseSqrt() / (2 * M_PI), es.eigenvectors()};
 }
@@ -78,25 +80,31 @@ int main() {
     const double I = kind == bend_y ? rect.Iz : rect.Iy;
     const std::vector<double> f = of_kind(m, kind);
     for (int k = 0; k < 3; ++k) {
-      const double exact = betaL[k] * betaL[k] / (2 * M_PI * L * L) * std::sqrt(steel.E * I / (steel.rho * rect.A));
-      std::printf("bending %s f%d: %.4f Hz vs %.4f Hz (closed form), error %.2e\n", kind == bend_y ? "y" : "z",
-                  k + 1, f[k], exact, rel(f[k], exact));
+      const double exact =
+          betaL[k] * betaL[k] / (2 * M_PI * L * L) * std::sqrt(steel.E * I / (steel.rho * rect.A));
+      std::printf("bending %s f%d: %.4f Hz vs %.4f Hz (closed form), error %.2e\n",
+                  kind == bend_y ? "y" : "z", k + 1, f[k], exact, rel(f[k], exact));
       CHECK(rel(f[k], exact) < 0.01);
     }
   }
   const double ft = std::sqrt(steel.G * rect.J / (steel.rho * rect.Ip)) / (4 * L);
-  std::printf("torsion (rectangle) f1: %.3f Hz vs %.3f Hz, error %.2e\n", of_kind(m, torsion)[0], ft, rel(of_kind(m, torsion)[0], ft));
+  std::printf("torsion (rectangle) f1: %.3f Hz vs %.3f Hz, error %.2e\n", of_kind(m, torsion)[0],
+              ft, rel(of_kind(m, torsion)[0], ft));
   CHECK(rel(of_kind(m, torsion)[0], ft) < 0.01);
   const double fa = std::sqrt(steel.E / steel.rho) / (4 * L);
-  std::printf("axial f1: %.3f Hz vs %.3f Hz, error %.2e\n", of_kind(m, axial)[0], fa, rel(of_kind(m, axial)[0], fa));
+  std::printf("axial f1: %.3f Hz vs %.3f Hz, error %.2e\n", of_kind(m, axial)[0], fa,
+              rel(of_kind(m, axial)[0], fa));
   CHECK(rel(of_kind(m, axial)[0], fa) < 0.01);
 
   const Section tube = Section::tube(0.03, 0.025);
   const Modes mt = clamped_modes(cantilever(tube, n));
   const double ftt = std::sqrt(steel.G * tube.J / (steel.rho * tube.Ip)) / (4 * L);
-  const double fbt = betaL[0] * betaL[0] / (2 * M_PI * L * L) * std::sqrt(steel.E * tube.Iy / (steel.rho * tube.A));
-  std::printf("tube: torsion f1 %.3f Hz vs %.3f Hz, error %.2e; bending f1 %.4f vs %.4f Hz, error %.2e\n",
-              of_kind(mt, torsion)[0], ftt, rel(of_kind(mt, torsion)[0], ftt), mt.f(0), fbt, rel(mt.f(0), fbt));
+  const double fbt = betaL[0] * betaL[0] / (2 * M_PI * L * L) *
+                     std::sqrt(steel.E * tube.Iy / (steel.rho * tube.A));
+  std::printf(
+      "tube: torsion f1 %.3f Hz vs %.3f Hz, error %.2e; bending f1 %.4f vs %.4f Hz, error %.2e\n",
+      of_kind(mt, torsion)[0], ftt, rel(of_kind(mt, torsion)[0], ftt), mt.f(0), fbt,
+      rel(mt.f(0), fbt));
   CHECK(rel(of_kind(mt, torsion)[0], ftt) < 0.01);
   CHECK(rel(mt.f(0), fbt) < 0.01);
 
@@ -112,14 +120,19 @@ int main() {
   const double P = 1000.0;
   BeamMesh eb = cantilever(rect, 10);
   const double wz = tip_deflection(eb, 2, P), wy = tip_deflection(eb, 1, P);
-  const double wz_exact = P * L * L * L / (3 * steel.E * rect.Iy), wy_exact = P * L * L * L / (3 * steel.E * rect.Iz);
-  std::printf("tip deflection (Euler-Bernoulli): z %.6e m vs %.6e m (error %.2e), y %.6e vs %.6e (error %.2e)\n", wz,
-              wz_exact, rel(wz, wz_exact), wy, wy_exact, rel(wy, wy_exact));
+  const double wz_exact = P * L * L * L / (3 * steel.E * rect.Iy),
+               wy_exact = P * L * L * L / (3 * steel.E * rect.Iz);
+  std::printf(
+      "tip deflection (Euler-Bernoulli): z %.6e m vs %.6e m (error %.2e), y %.6e vs %.6e (error "
+      "%.2e)\n",
+      wz, wz_exact, rel(wz, wz_exact), wy, wy_exact, rel(wy, wy_exact));
   CHECK(rel(wz, wz_exact) < 0.005 && rel(wz, wz_exact) < 1e-9);
   CHECK(rel(wy, wy_exact) < 1e-9);
   eb.timoshenko = true;
-  const double wt = tip_deflection(eb, 2, P), wt_exact = wz_exact + P * L / (rect.kappa * steel.G * rect.A);
-  std::printf("tip deflection (Timoshenko): %.6e m vs %.6e m (error %.2e)\n", wt, wt_exact, rel(wt, wt_exact));
+  const double wt = tip_deflection(eb, 2, P),
+               wt_exact = wz_exact + P * L / (rect.kappa * steel.G * rect.A);
+  std::printf("tip deflection (Timoshenko): %.6e m vs %.6e m (error %.2e)\n", wt, wt_exact,
+              rel(wt, wt_exact));
   CHECK(rel(wt, wt_exact) < 1e-9);
   return fmubif_test::report("mbs_flexible_beam");
 }

@@ -37,7 +37,7 @@ double uni() { return std::uniform_real_distribution<double>(-1.0, 1.0)(rng); }
 struct Frame3 {
   std::shared_ptr<const FlexibleModel> model;
   int corner = 0, end1 = 0, end2 = 0;  // the first arm is nodes end1 = 0 .. corner = 8, along x
-  Vec3 x_corner, x_end1, x_end2;  // mesh coordinates
+  Vec3 x_corner, x_end1, x_end2;       // mesh coordinates
 };
 
 Frame3 l_frame(int normal_modes) {
@@ -51,9 +51,11 @@ Frame3 l_frame(int normal_modes) {
   f.corner = mesh.add_line(f.end1, Vec3(0.8, 0, 0), 8, tube, polymer);
   f.end2 = mesh.add_line(f.corner, Vec3(0.8, 0.5, 0), 5, tube, polymer);
   mesh.add_point_mass(f.end2, 0.3, 1e-4 * Mat3::Identity());  // a fitting at the end
-  const DeformationModes modes = deformation_modes(craig_bampton(mesh.stiffness(), mesh.mass(), node_dofs({f.end1, f.end2}), normal_modes));
-  std::printf("L frame: %d nodes, %d modal coordinates, elastic frequencies %.1f .. %.1f Hz\n", mesh.n_nodes(),
-              static_cast<int>(modes.omega2.size()), std::sqrt(modes.omega2(0)) / (2 * M_PI),
+  const DeformationModes modes = deformation_modes(
+      craig_bampton(mesh.stiffness(), mesh.mass(), node_dofs({f.end1, f.end2}), normal_modes));
+  std::printf("L frame: %d nodes, %d modal coordinates, elastic frequencies %.1f .. %.1f Hz\n",
+              mesh.n_nodes(), static_cast<int>(modes.omega2.size()),
+              std::sqrt(modes.omega2(0)) / (2 * M_PI),
               std::sqrt(modes.omega2.maxCoeff()) / (2 * M_PI));
   f.model = make_flexible_model(mesh, modes, 0.0);
   f.x_corner = mesh.node(f.corner);
@@ -86,7 +88,8 @@ void randomise(System& s) {
   for (int b = 0; b < s.n_bodies(); ++b) {
     const int o = s.offset(b);
     s.q().segment<4>(o + 3).normalize();
-    for (int i = o + 7; i < o + 7 + (s.body(b).flexible ? s.body(b).flexible->n_modes() : 0); ++i) s.q()(i) *= 0.05;
+    for (int i = o + 7; i < o + 7 + (s.body(b).flexible ? s.body(b).flexible->n_modes() : 0); ++i)
+      s.q()(i) *= 0.05;
   }
 }
 
@@ -100,9 +103,12 @@ void mass_and_quadratic_velocity(const Frame3& f) {
   randomise(s);
   const Eigen::MatrixXd M = s.mass_matrix();
   const double sym = max_rel(M, M.transpose());
-  const double pd = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(M, Eigen::EigenvaluesOnly).eigenvalues()(0);
+  const double pd =
+      Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(M, Eigen::EigenvaluesOnly).eigenvalues()(0);
   const double T = s.kinetic_energy(), Tm = 0.5 * s.qd().dot(M * s.qd());
-  std::printf("mass matrix: asymmetry %.1e, smallest eigenvalue %.3e, |T - qd^T M qd / 2| / T %.1e\n", sym, pd, std::fabs(T - Tm) / T);
+  std::printf(
+      "mass matrix: asymmetry %.1e, smallest eigenvalue %.3e, |T - qd^T M qd / 2| / T %.1e\n", sym,
+      pd, std::fabs(T - Tm) / T);
   CHECK(sym < 1e-12 && pd > 0 && std::fabs(T - Tm) < 1e-12 * T);
   // Undeformed and not vibrating, it moves as the rigid body of the same mass and inertia.
   System r;
@@ -116,11 +122,14 @@ void mass_and_quadratic_velocity(const Frame3& f) {
   s.q().tail(f.model->n_modes()).setZero();
   s.qd().tail(f.model->n_modes()).setZero();
   const Vec4 p = s.q().segment<4>(3);
-  s.qd().segment<4>(3) -= p * p.dot(s.qd().segment<4>(3));  // tangent to |p| = 1 (the two T differ off it)
+  // Tangent to |p| = 1 (the two T differ off it)
+  s.qd().segment<4>(3) -= p * p.dot(s.qd().segment<4>(3));
   r.qd() = s.qd().head(7);
   const double Tr = r.kinetic_energy(), Tf = s.kinetic_energy();
-  const double Hd = (r.angular_momentum() - s.angular_momentum()).norm() / r.angular_momentum().norm();
-  std::printf("undeformed: T %.12f J vs rigid %.12f J, angular momenta differ by %.1e relative\n", Tf, Tr, Hd);
+  const double Hd =
+      (r.angular_momentum() - s.angular_momentum()).norm() / r.angular_momentum().norm();
+  std::printf("undeformed: T %.12f J vs rigid %.12f J, angular momenta differ by %.1e relative\n",
+              Tf, Tr, Hd);
   CHECK(std::fabs(Tf - Tr) < 1e-12 * Tr && Hd < 1e-12);
   // Gravity at the frame origin equals the sum of the node weights at their deformed places:
   // the modes leave the centre of mass where it is.
@@ -131,9 +140,12 @@ void mass_and_quadratic_velocity(const Frame3& f) {
   const Eigen::VectorXd Qg = s.applied_forces();
   Eigen::VectorXd Qn = Eigen::VectorXd::Zero(s.n_coordinates());
   GeneralizedForces nodes(Qn, s.update_kinematics());
-  for (std::size_t n = 0; n < f.model->m.size(); ++n) nodes.add_force(s.update_kinematics(), 0, f.model->shapes.s[n], f.model->m[n] * g);
-  const Eigen::VectorXd eta = s.q().tail(f.model->n_modes()), etad = s.qd().tail(f.model->n_modes());
-  Qn.tail(f.model->n_modes()) -= f.model->K * eta + f.model->D * etad;  // applied_forces includes the elastic force
+  for (std::size_t n = 0; n < f.model->m.size(); ++n)
+    nodes.add_force(s.update_kinematics(), 0, f.model->shapes.s[n], f.model->m[n] * g);
+  const Eigen::VectorXd eta = s.q().tail(f.model->n_modes()),
+                        etad = s.qd().tail(f.model->n_modes());
+  // applied_forces includes the elastic force.
+  Qn.tail(f.model->n_modes()) -= f.model->K * eta + f.model->D * etad;
   const double eg = max_rel(Qg, Qn);
   std::printf("gravity at the centre of mass vs node weights at the deformed nodes: %.1e\n", eg);
   CHECK(eg < 1e-10);
@@ -153,7 +165,8 @@ void mass_and_quadratic_velocity(const Frame3& f) {
     dT(i) = (Tp - s.kinetic_energy()) / (2 * eps);
   }
   s.q() = q0;
-  const Eigen::VectorXd Qv_fd = -(Mp - Mm) / (2 * eps) * qd + dT, Qv = s.quadratic_velocity_forces();
+  const Eigen::VectorXd Qv_fd = -(Mp - Mm) / (2 * eps) * qd + dT,
+                        Qv = s.quadratic_velocity_forces();
   const double e = max_rel(Qv, Qv_fd);
   std::printf("quadratic-velocity forces vs central differences of the Lagrangian: %.2e\n", e);
   CHECK(e < 1e-6);
@@ -174,10 +187,15 @@ void joints_at_nodes(const Frame3& f) {
   Frame ground_line;
   ground_line.origin = Vec3(0.2, 0.1, -0.3);
   s.add_constraint(std::make_unique<RevoluteJoint>("hinge", fb, at_corner, rb, on_link));
-  s.add_constraint(std::make_unique<SphericalJoint>("ball", ground, Vec3(0.1, 0.2, 0.3), fb, f.model->frame_point(f.x_end1)));
-  s.add_constraint(std::make_unique<PointOnLine>("bearing", fb, f.model->frame_point(f.x_end2), ground, ground_line));
-  s.add_constraint(std::make_unique<UniversalJoint>("cardan", ground, Vec3(0, 0, 1), Vec3(1, 0, 0), fb, f.model->frame_point(f.x_end2), Vec3(0, 1, 0)));
-  s.add_constraint(std::make_unique<PointOnCurve>("sleeve", rb, Vec3(0, 0.05, 0), fb, arm(f), arm_nodes(f)));
+  s.add_constraint(std::make_unique<SphericalJoint>("ball", ground, Vec3(0.1, 0.2, 0.3), fb,
+                                                    f.model->frame_point(f.x_end1)));
+  s.add_constraint(std::make_unique<PointOnLine>("bearing", fb, f.model->frame_point(f.x_end2),
+                                                 ground, ground_line));
+  s.add_constraint(std::make_unique<UniversalJoint>("cardan", ground, Vec3(0, 0, 1), Vec3(1, 0, 0),
+                                                    fb, f.model->frame_point(f.x_end2),
+                                                    Vec3(0, 1, 0)));
+  s.add_constraint(
+      std::make_unique<PointOnCurve>("sleeve", rb, Vec3(0, 0.05, 0), fb, arm(f), arm_nodes(f)));
   randomise(s);
   Eigen::MatrixXd J, Jp, Jm, Jfd(s.n_constraints(), s.n_coordinates());
   Eigen::VectorXd gamma, fp, fm;
@@ -201,7 +219,10 @@ void joints_at_nodes(const Frame3& f) {
   const Eigen::VectorXd h_fd = (Jp - Jm) / (2 * eps) * qd;
   const double ej = max_rel(J, Jfd), eg = max_rel(-gamma, h_fd);
   const double modal = J.block(0, 7, J.rows(), f.model->n_modes()).cwiseAbs().maxCoeff();
-  std::printf("joints at flexible nodes: |Phi_q - FD| %.2e, |gamma + h_FD| %.2e, largest modal column entry %.2e\n", ej, eg, modal);
+  std::printf(
+      "joints at flexible nodes: |Phi_q - FD| %.2e, |gamma + h_FD| %.2e, largest modal column "
+      "entry %.2e\n",
+      ej, eg, modal);
   CHECK(ej < 1e-6 && eg < 1e-6 && modal > 1e-3);
 }
 
@@ -228,7 +249,8 @@ void curve_through_nodes(const Frame3& f) {
     return phi.head(2).cwiseAbs().maxCoeff();
   };
   const double on = residual(P), off = residual(P + 1e-3 * (st.A * a.x()));
-  std::printf("point on the deformed curve at node %d: residual %.1e (1 mm beside it: %.1e)\n", node, on, off);
+  std::printf("point on the deformed curve at node %d: residual %.1e (1 mm beside it: %.1e)\n",
+              node, on, off);
   CHECK(on < 1e-12 && off > 0.9e-3);
 }
 
@@ -265,8 +287,10 @@ void free_spin(const Frame3& f) {
     dp = std::max(dp, std::fabs(s.q().segment<4>(3).norm() - 1.0));
     eta_max = std::max(eta_max, s.q().tail(ne).cwiseAbs().maxCoeff());
   }
-  std::printf("free spin over 5 s: E0 %.6f J, |H0| %.6f N m s; max relative drift: energy %.2e, angular momentum "
-              "%.2e; | |p| - 1 | %.1e; max |eta| %.2e; %ld steps\n", E0, H0.norm(), dE, dH, dp, eta_max, cv.steps());
+  std::printf(
+      "free spin over 5 s: E0 %.6f J, |H0| %.6f N m s; max relative drift: energy %.2e, angular "
+      "momentum %.2e; | |p| - 1 | %.1e; max |eta| %.2e; %ld steps\n",
+      E0, H0.norm(), dE, dH, dp, eta_max, cv.steps());
   CHECK(dE < 1e-6);
   CHECK(dH < 1e-6);
 }

@@ -32,15 +32,21 @@ void spring_pendulum_energy() {
   link.name = "link2";
   link.r0 = Vec3(0, 0, -1.5);
   const int b2 = s.add_body(link);
-  s.add_constraint(std::make_unique<RevoluteJoint>("hinge1", ground, hinge(Vec3::Zero()), b1, hinge(Vec3(0, 0, 0.5))));
-  s.add_constraint(std::make_unique<RevoluteJoint>("hinge2", b1, hinge(Vec3(0, 0, -0.5)), b2, hinge(Vec3(0, 0, 0.5))));
-  s.add_independent(relative_rotation("theta1", ground, hinge(Vec3::Zero()), b1, hinge(Vec3(0, 0, 0.5))));
-  s.add_independent(relative_rotation("theta2", b1, hinge(Vec3(0, 0, -0.5)), b2, hinge(Vec3(0, 0, 0.5))));
+  s.add_constraint(std::make_unique<RevoluteJoint>("hinge1", ground, hinge(Vec3::Zero()), b1,
+                                                   hinge(Vec3(0, 0, 0.5))));
+  s.add_constraint(std::make_unique<RevoluteJoint>("hinge2", b1, hinge(Vec3(0, 0, -0.5)), b2,
+                                                   hinge(Vec3(0, 0, 0.5))));
+  s.add_independent(
+      relative_rotation("theta1", ground, hinge(Vec3::Zero()), b1, hinge(Vec3(0, 0, 0.5))));
+  s.add_independent(
+      relative_rotation("theta2", b1, hinge(Vec3(0, 0, -0.5)), b2, hinge(Vec3(0, 0, 0.5))));
   s.add_force(std::make_unique<Gravity>(s, Vec3(0, 0, -g)));
-  auto& rot = s.add_force(rotational_spring_damper("rot", b1, hinge(Vec3(0, 0, -0.5)), b2, hinge(Vec3(0, 0, 0.5)),
-                                                   std::make_unique<LinearSpringDamper>(k_rot, 0.0, 0.1)));
-  auto& lin = s.add_force(point_spring_damper("lin", ground, Vec3(0.8, 0, -0.3), b2, Vec3(0, 0, -0.5),
-                                              std::make_unique<LinearSpringDamper>(k_lin, 0.0, L0)));
+  auto& rot = s.add_force(
+      rotational_spring_damper("rot", b1, hinge(Vec3(0, 0, -0.5)), b2, hinge(Vec3(0, 0, 0.5)),
+                               std::make_unique<LinearSpringDamper>(k_rot, 0.0, 0.1)));
+  auto& lin =
+      s.add_force(point_spring_damper("lin", ground, Vec3(0.8, 0, -0.3), b2, Vec3(0, 0, -0.5),
+                                      std::make_unique<LinearSpringDamper>(k_lin, 0.0, L0)));
   s.assemble_initial_guess();
   auto energy = [&] {
     double V = 0.0;
@@ -115,7 +121,8 @@ void laws() {
   const double knots[] = {0.1, 0.2, 0.35};
   for (double x : knots) {
     const double h = 1e-7;
-    const double left = (t.spring(x) - t.spring(x - h)) / h, right = (t.spring(x + h) - t.spring(x)) / h;
+    const double left = (t.spring(x) - t.spring(x - h)) / h,
+                 right = (t.spring(x + h) - t.spring(x)) / h;
     jump = std::max(jump, std::fabs(left - right) / std::max(1.0, std::fabs(left)));
   }
   through = std::fabs(t.spring(0.2) - 3e3) < 1e-9 && std::fabs(t.spring(0.4) - 1e5) < 1e-9;
@@ -123,7 +130,8 @@ void laws() {
   CHECK(through);
   CHECK(jump < 1e-4);
   CHECK_CLOSE(t.force(0.2, 2.0), 3e3 + 100.0, 1e-12, 1e-9);
-  std::printf("tabulated spring: monotone %d, through the points %d, slope jump at knots %.1e\n", monotone, through, jump);
+  std::printf("tabulated spring: monotone %d, through the points %d, slope jump at knots %.1e\n",
+              monotone, through, jump);
 
   // shimmy damper: odd, slope scale*c1 at 0, smooth (third derivative continuous through 0)
   ShimmyDamperLaw d;
@@ -135,12 +143,15 @@ void laws() {
   const double h = 1e-6;
   CHECK_CLOSE((d.force(0, h) - d.force(0, -h)) / (2 * h), 0.03 * 250, 1e-6, 0);
   auto third = [&](double w, double e) {
-    return (d.force(0, w + 2 * e) - 2 * d.force(0, w + e) + 2 * d.force(0, w - e) - d.force(0, w - 2 * e)) / (2 * e * e * e);
+    return (d.force(0, w + 2 * e) - 2 * d.force(0, w + e) + 2 * d.force(0, w - e) -
+            d.force(0, w - 2 * e)) /
+           (2 * e * e * e);
   };
   const double e = 1e-3;
   // for w >> w0 the law tends to scale*(c1 w + c2 w |w|): third derivative 0 away from 0
   std::printf("shimmy damper: f'(0) = %.4f, f'''(0) = %.1f, f'''(+-w0) = %.1f, %.1f\n",
-              (d.force(0, h) - d.force(0, -h)) / (2 * h), third(0, e), third(0.01, e), third(-0.01, e));
+              (d.force(0, h) - d.force(0, -h)) / (2 * h), third(0, e), third(0.01, e),
+              third(-0.01, e));
   CHECK(std::isfinite(third(0, e)));
 
   // gas spring: p0 A at full extension, p0 A (V0/(V0 - A s))^n at s
@@ -150,7 +161,8 @@ void laws() {
   g.area = 7.85e-3;
   g.n = 1.3;
   CHECK_CLOSE(g.spring(0), 0.48e6 * 7.85e-3, 1e-14, 0);
-  CHECK_CLOSE(g.spring(0.3), 0.48e6 * 7.85e-3 * std::pow(3.3e-3 / (3.3e-3 - 7.85e-3 * 0.3), 1.3), 1e-14, 0);
+  CHECK_CLOSE(g.spring(0.3), 0.48e6 * 7.85e-3 * std::pow(3.3e-3 / (3.3e-3 - 7.85e-3 * 0.3), 1.3),
+              1e-14, 0);
   CHECK(std::isnan(g.spring(0.5)));  // beyond the gas volume: no number rather than a wrong one
 }
 
@@ -171,15 +183,17 @@ void tire() {
   auto& t = s.add_force(std::make_unique<Tire>("tire", w, Vec3(0, 1, 0), r, p));
   s.assemble_initial_guess();
   const double V = 10.0, vy = 0.2;
-  s.qd().segment<3>(7 * r) = Vec3(-V, 0, 0);        // runway moving backwards
-  s.qd().segment<3>(7 * w) = Vec3(0, vy, 0);        // wheel sliding sideways (left)
-  const double alpha = -vy / V;                      // slip angle
+  s.qd().segment<3>(7 * r) = Vec3(-V, 0, 0);  // runway moving backwards
+  s.qd().segment<3>(7 * w) = Vec3(0, vy, 0);  // wheel sliding sideways (left)
+  const double alpha = -vy / V;               // slip angle
   t.Fy_state = p.Cfa * alpha;
   t.Mz_state = -p.rp * t.Fy_state;
   s.update_kinematics();
   const Eigen::VectorXd Q = s.applied_forces();
-  std::printf("tire: Fz %.1f N (deflection %.4f m), Vx %.3f, Vy %.3f, dFy %.3e, dMz %.3e, Fy %.2f (unlimited %.2f)\n",
-              t.Fz, t.deflection, t.Vx, t.Vy, t.dFy, t.dMz, t.Fy, t.Fy_state);
+  std::printf(
+      "tire: Fz %.1f N (deflection %.4f m), Vx %.3f, Vy %.3f, dFy %.3e, dMz %.3e, Fy %.2f "
+      "(unlimited %.2f)\n",
+      t.Fz, t.deflection, t.Vx, t.Vy, t.dFy, t.dMz, t.Fy, t.Fy_state);
   CHECK_CLOSE(t.Fz, 1e6 * 0.02, 1e-9, 1e-6);
   CHECK_CLOSE(t.Vx, V, 1e-12, 1e-12);
   CHECK_CLOSE(t.Vy, vy, 1e-12, 1e-12);
@@ -187,8 +201,8 @@ void tire() {
   CHECK(std::fabs(t.dMz) < 1e-6 * std::fabs(p.rp * p.Cfa * alpha) * V / p.sigma);
   const double limit = 1 / std::sqrt(1 + std::pow(t.Fy_state / (0.8 * t.Fz), 2));
   CHECK_CLOSE(t.Fy, limit * t.Fy_state, 1e-12, 0);
-  CHECK_CLOSE(Q(7 * w + 1), t.Fy, 1e-12, 1e-9);   // side force on the wheel
-  CHECK_CLOSE(Q(7 * w + 2), t.Fz, 1e-12, 1e-9);   // vertical force on the wheel
+  CHECK_CLOSE(Q(7 * w + 1), t.Fy, 1e-12, 1e-9);  // side force on the wheel
+  CHECK_CLOSE(Q(7 * w + 2), t.Fz, 1e-12, 1e-9);  // vertical force on the wheel
   // friction ellipse: a huge lagged force is limited to mu Fz
   t.Fy_state = 1e7;
   s.applied_forces();

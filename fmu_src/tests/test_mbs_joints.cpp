@@ -20,7 +20,8 @@ Vec3 rand3() { return Vec3(uni(), uni(), uni()); }
 Frame rand_frame() {
   Frame f;
   f.origin = rand3();
-  f.axes = Eigen::Quaterniond(Vec4(rand3().homogeneous() + Vec4(1, 0, 0, 0)).normalized()).toRotationMatrix();
+  f.axes = Eigen::Quaterniond(Vec4(rand3().homogeneous() + Vec4(1, 0, 0, 0)).normalized())
+               .toRotationMatrix();
   return f;
 }
 
@@ -30,7 +31,8 @@ void randomise(System& s) {
     s.q()(i) = uni();
     s.qd()(i) = uni();
   }
-  for (int b = 0; b < s.n_bodies(); ++b) s.q().segment<4>(7 * b + 3) = s.q().segment<4>(7 * b + 3).normalized() * 1.1;
+  for (int b = 0; b < s.n_bodies(); ++b)
+    s.q().segment<4>(7 * b + 3) = s.q().segment<4>(7 * b + 3).normalized() * 1.1;
   s.set_time(0.3);
 }
 
@@ -70,7 +72,8 @@ void check_system(System& s, const char* label) {
   s.set_time(0.3);
   const VectorXd Phi_t = (fp - fm) / (2 * eps);
   const double ej = (J - Jfd).cwiseAbs().maxCoeff() / std::max(1.0, J.cwiseAbs().maxCoeff());
-  // gamma = -h - Phi_tt; Phi_tt of the drivers here is the constant motion.f2, checked by hand below.
+  // gamma = -h - Phi_tt; Phi_tt of the drivers here is the constant motion.f2, checked by
+  // hand below.
   const double eg = (gamma + hfd).cwiseAbs().maxCoeff() / std::max(1.0, hfd.cwiseAbs().maxCoeff());
   const double et = (nu + Phi_t).cwiseAbs().maxCoeff();
   std::printf("%-28s rows %2d  |Phi_q - FD| %.2e  |gamma - FD| %.2e  |Phi_t - FD| %.2e\n", label,
@@ -108,17 +111,33 @@ void check_coordinate(const char* label, MakeCoordinate make) {
 int main() {
   const Frame fi = rand_frame(), fj = rand_frame();
   const Vec3 si = rand3(), sj = rand3(), ai = rand3(), aj = rand3();
-  check_joint("spherical", [&](int i, int j) { return std::make_unique<SphericalJoint>("s", i, si, j, sj); });
-  check_joint("revolute", [&](int i, int j) { return std::make_unique<RevoluteJoint>("r", i, fi, j, fj); });
-  check_joint("cylindrical", [&](int i, int j) { return std::make_unique<CylindricalJoint>("c", i, fi, j, fj); });
-  check_joint("translational", [&](int i, int j) { return std::make_unique<TranslationalJoint>("t", i, fi, j, fj); });
-  check_joint("fixed", [&](int i, int j) { return std::make_unique<FixedJoint>("f", i, fi, j, fj); });
-  check_joint("universal", [&](int i, int j) { return std::make_unique<UniversalJoint>("u", i, si, ai, j, sj, aj); });
-  check_joint("point-on-line", [&](int i, int j) { return std::make_unique<PointOnLine>("p", i, si, j, fj); });
-  check_coordinate("driver(relative rotation)", [&](int i, int j) { return relative_rotation("a", i, fi, j, fj); });
-  check_coordinate("driver(axial)", [&](int i, int j) { return std::make_unique<AxialCoordinate>("x", i, fi, j, sj, 0.1); });
-  check_coordinate("driver(distance)", [&](int i, int j) { return std::make_unique<DistanceCoordinate>("d", i, si, j, sj); });
-  check_coordinate("driver(generalized q)", [&](int, int j) { return std::make_unique<GeneralizedCoordinate>("g", 7 * j + 4); });
+  check_joint("spherical",
+              [&](int i, int j) { return std::make_unique<SphericalJoint>("s", i, si, j, sj); });
+  check_joint("revolute",
+              [&](int i, int j) { return std::make_unique<RevoluteJoint>("r", i, fi, j, fj); });
+  check_joint("cylindrical",
+              [&](int i, int j) { return std::make_unique<CylindricalJoint>("c", i, fi, j, fj); });
+  check_joint("translational", [&](int i, int j) {
+    return std::make_unique<TranslationalJoint>("t", i, fi, j, fj);
+  });
+  check_joint("fixed",
+              [&](int i, int j) { return std::make_unique<FixedJoint>("f", i, fi, j, fj); });
+  check_joint("universal", [&](int i, int j) {
+    return std::make_unique<UniversalJoint>("u", i, si, ai, j, sj, aj);
+  });
+  check_joint("point-on-line",
+              [&](int i, int j) { return std::make_unique<PointOnLine>("p", i, si, j, fj); });
+  check_coordinate("driver(relative rotation)",
+                   [&](int i, int j) { return relative_rotation("a", i, fi, j, fj); });
+  check_coordinate("driver(axial)", [&](int i, int j) {
+    return std::make_unique<AxialCoordinate>("x", i, fi, j, sj, 0.1);
+  });
+  check_coordinate("driver(distance)", [&](int i, int j) {
+    return std::make_unique<DistanceCoordinate>("d", i, si, j, sj);
+  });
+  check_coordinate("driver(generalized q)", [&](int, int j) {
+    return std::make_unique<GeneralizedCoordinate>("g", 7 * j + 4);
+  });
 
   // Driver with acceleration: gamma = -h - f2 (Phi_tt = -f2).
   {
@@ -127,7 +146,8 @@ int main() {
     b.mass = 1.0;
     b.inertia = Mat3::Identity();
     const int j = s.add_body(b);
-    auto& d = s.add_constraint(std::make_unique<Driver>("d", std::make_unique<AxialCoordinate>("x", ground, fi, j, sj), Motion{0, 0, 2.5}));
+    auto& d = s.add_constraint(std::make_unique<Driver>(
+        "d", std::make_unique<AxialCoordinate>("x", ground, fi, j, sj), Motion{0, 0, 2.5}));
     (void)d;
     randomise(s);
     VectorXd g0;

@@ -6,9 +6,9 @@
 //    included, and the velocity and acceleration constraints after a solve;
 //  - the gear's static stiffnesses at the settled load, which replace the old lumped springs:
 //    yaw of the piston relative to the cylinder (torque links, tube torsion; the old k_yaw was
-//    1e5 N m/rad, these links are 2.5 times stiffer, see below) and bending at the housing, F L^2 / deflection for a force at the axle on the
-//    strut axis (the old k_bend = 5e6 N m/rad), lateral and fore-aft (equal: round tubes, the
-//    links' compliance is yaw only);
+//    1e5 N m/rad, these links are 2.5 times stiffer, see below) and bending at the housing,
+//    F L^2 / deflection for a force at the axle on the strut axis (the old k_bend = 5e6 N m/rad),
+//    lateral and fore-aft (equal: round tubes, the links' compliance is yaw only);
 //  - the exact Jacobian (NoseGearSystem::jacobian: states, tire states, V, Fz) against
 //    fourth-order central differences on every column, with 0 and 10 normal modes.
 #include <algorithm>
@@ -35,8 +35,10 @@ void stiffness(const gear::Structure& st) {
   CHECK(g.static_equilibrium(f, x0));
   const mbs::Vec3 p0 = axle_point(g, st);
   const double L = -p0.z() + g.system().q()(2);  // below the housing (airframe origin)
-  auto& moment = g.system().add_force(std::make_unique<mbs::AppliedMoment>("test moment", gear::AXLE, mbs::Vec3::Zero()));
-  auto& force = g.system().add_force(std::make_unique<mbs::AppliedForce>("test force", gear::AXLE, mbs::Vec3(st.trail / 2, 0, 0), mbs::Vec3::Zero()));
+  auto& moment = g.system().add_force(
+      std::make_unique<mbs::AppliedMoment>("test moment", gear::AXLE, mbs::Vec3::Zero()));
+  auto& force = g.system().add_force(std::make_unique<mbs::AppliedForce>(
+      "test force", gear::AXLE, mbs::Vec3(st.trail / 2, 0, 0), mbs::Vec3::Zero()));
   // Yaw: a moment about the strut axis on the axle, the steering held at zero.
   const double T = 1000.0;
   moment.n = mbs::Vec3(0, 0, T);
@@ -55,8 +57,10 @@ void stiffness(const gear::Structure& st) {
     CHECK(g.static_equilibrium(f, x, gear::steering));
     k_bend[d] = F * L * L / (axle_point(g, st) - p0)(d);
   }
-  std::printf("%d normal modes: yaw stiffness %.4g N m/rad (lumped before: 1e5), bending at the housing over L = %.3f m: lateral %.4g, "
-              "fore-aft %.4g N m/rad (lumped before: 5e6)\n", st.normal_modes, k_yaw, L, k_bend[1], k_bend[0]);
+  std::printf(
+      "%d normal modes: yaw stiffness %.4g N m/rad (lumped before: 1e5), bending at the housing "
+      "over L = %.3f m: lateral %.4g, fore-aft %.4g N m/rad (lumped before: 5e6)\n",
+      st.normal_modes, k_yaw, L, k_bend[1], k_bend[0]);
   // 2.5 times the lumped 1e5: with links of 1e5 the torsion mode sat at 33 Hz instead of the
   // lumped model's 44-56 Hz and fluttered with the tire under the nominal damper (README,
   // "Calibration"); these links put it back at 45-60 Hz.
@@ -72,8 +76,8 @@ void stiffness(const gear::Structure& st) {
 // (torsion, bending, tire and shock forces, in units of their own, some near zero at rest) as
 // the changes it predicts over each column's step h: the worst |J - FD| h relative to the
 // largest |J| h of the row. Returns the worst relative error.
-double check_jacobian(gear::NoseGearSystem& g, gear::Forces f, const std::vector<double>& x, const std::vector<double>& xd,
-                      double Fy, double Mz, const char* where) {
+double check_jacobian(gear::NoseGearSystem& g, gear::Forces f, const std::vector<double>& x,
+                      const std::vector<double>& xd, double Fy, double Mz, const char* where) {
   const int n = g.n_coords(), m = 2 * n + 4;
   std::vector<double> xdd(n);
   double dFy, dMz;
@@ -110,11 +114,19 @@ double check_jacobian(gear::NoseGearSystem& g, gear::Forces f, const std::vector
   int worst_col = -1, worst_row = -1;
   Eigen::ArrayXXd change(nm, m), miss(nm, m);  // |J| h and |J - FD| h
   for (int j = 0; j < m; ++j) {
-    double h;  // ~1e-3 of each variable's scale, 1e-2 for the rates (xdd is nearly quadratic in them)
-    if (j < n) h = j < gear::n_rigid_coords ? 1e-4 : 1e-3 * g.modal()[j - gear::n_rigid_coords].nominal;
-    else if (j < 2 * n) h = j - n == gear::steering ? 1e-4  // the damper's |w| is smoothed over w0 = 0.01 rad/s
-                          : j - n < gear::n_rigid_coords ? 1e-2 : g.modal()[j - n - gear::n_rigid_coords].nominal;
-    else h = j == 2 * n ? 1.0 : j == 2 * n + 1 ? 0.1 : j == 2 * n + 2 ? 1e-3 : 1e3;  // Fz: linear, a long step
+    double
+        h;  // ~1e-3 of each variable's scale, 1e-2 for the rates (xdd is nearly quadratic in them)
+    if (j < n)
+      h = j < gear::n_rigid_coords ? 1e-4 : 1e-3 * g.modal()[j - gear::n_rigid_coords].nominal;
+    else if (j < 2 * n)
+      h = j - n == gear::steering ? 1e-4  // the damper's |w| is smoothed over w0 = 0.01 rad/s
+          : j - n < gear::n_rigid_coords ? 1e-2
+                                         : g.modal()[j - n - gear::n_rigid_coords].nominal;
+    else
+      h = j == 2 * n       ? 1.0
+          : j == 2 * n + 1 ? 0.1
+          : j == 2 * n + 2 ? 1e-3
+                           : 1e3;  // Fz: linear, a long step
     std::vector<double> v = z;
     v[j] = z[j] + 2 * h;
     const Eigen::VectorXd f2 = F(v);
@@ -127,7 +139,8 @@ double check_jacobian(gear::NoseGearSystem& g, gear::Forces f, const std::vector
     const Eigen::VectorXd fd = (8 * (f1 - m1) - (f2 - m2)) / (12 * h);
     const auto der = Eigen::seqN(0, 2 * n + 2);
     const double floor = 1e3 * eps * f1(der).cwiseAbs().maxCoeff() / h;
-    const double e = (J.col(j)(der) - fd(der)).cwiseAbs().maxCoeff() / std::max(J.col(j)(der).cwiseAbs().maxCoeff(), floor);
+    const double e = (J.col(j)(der) - fd(der)).cwiseAbs().maxCoeff() /
+                     std::max(J.col(j)(der).cwiseAbs().maxCoeff(), floor);
     if (e > worst) worst = e, worst_col = j;
     const auto measures = Eigen::seqN(2 * n + 2, nm);
     change.col(j) = J.col(j)(measures).array().abs() * h;
@@ -137,8 +150,10 @@ double check_jacobian(gear::NoseGearSystem& g, gear::Forces f, const std::vector
     const double em = miss.row(k).maxCoeff() / change.row(k).maxCoeff();
     if (!(em <= worst_measure)) worst_measure = em, worst_row = k;
   }
-  std::printf("exact Jacobian (%d x %d) at %s: worst column %d, relative error %.2e against central differences; "
-              "measures: worst %d, %.2e\n", rows, m, where, worst_col, worst, worst_row, worst_measure);
+  std::printf(
+      "exact Jacobian (%d x %d) at %s: worst column %d, relative error %.2e against central "
+      "differences; measures: worst %d, %.2e\n",
+      rows, m, where, worst_col, worst, worst_row, worst_measure);
   CHECK(worst < 1e-6);
   CHECK(worst_measure < 1e-6);
   return std::max(worst, worst_measure);
@@ -151,9 +166,12 @@ int main() {
   gear::Forces f;
   gear::NoseGearSystem g(st);
   mbs::System& s = g.system();
-  std::printf("NoseGear: %d bodies, %d coordinates (%d modal), %d constraints, %d independent coordinates\n", s.n_bodies(),
-              s.n_coordinates(), s.n_modal(), s.n_constraints(), s.n_independent());
-  CHECK(s.n_bodies() == 8 && s.n_coordinates() == 85 && s.n_modal() == 29 && s.n_constraints() == 53 && s.n_independent() == 32);
+  std::printf(
+      "NoseGear: %d bodies, %d coordinates (%d modal), %d constraints, %d independent "
+      "coordinates\n",
+      s.n_bodies(), s.n_coordinates(), s.n_modal(), s.n_constraints(), s.n_independent());
+  CHECK(s.n_bodies() == 8 && s.n_coordinates() == 85 && s.n_modal() == 29 &&
+        s.n_constraints() == 53 && s.n_independent() == 32);
   // the paper's independent-state count: 2 * 32 + 2 tire states = 66
   CHECK(s.n_coordinates() - s.n_constraints() == s.n_independent());
   const double s0 = gear::static_stroke(st, f);
@@ -170,12 +188,13 @@ int main() {
   st0.trail = 0.0;
   gear::NoseGearSystem g0(st0);
   CHECK(g0.static_equilibrium(f, x));
-  std::printf("static equilibrium without trail: stroke %.12f m, hand %.12f m\n", x[gear::stroke], gear::static_stroke(st0, f));
+  std::printf("static equilibrium without trail: stroke %.12f m, hand %.12f m\n", x[gear::stroke],
+              gear::static_stroke(st0, f));
   CHECK_CLOSE(x[gear::stroke], gear::static_stroke(st0, f), 0.0, 1e-9);
   x.clear();
   CHECK(g.static_equilibrium(f, x));
-  std::printf("static equilibrium: stroke %.9f m, hand %.9f m; airframe %.6f m (rigid %.6f m)\n", x[gear::stroke], s0,
-              x[gear::airframe_z], gear::static_height(st, f, s0));
+  std::printf("static equilibrium: stroke %.9f m, hand %.9f m; airframe %.6f m (rigid %.6f m)\n",
+              x[gear::stroke], s0, x[gear::airframe_z], gear::static_height(st, f, s0));
   CHECK_CLOSE(x[gear::stroke], s0, 0.0, 3e-5);
 
   // a displaced, moving configuration: the Jacobian of all constraints against differences
@@ -195,7 +214,8 @@ int main() {
   double dFy, dMz;
   mbs::SolveReport r = g.evaluate(f, x1.data(), xd1.data(), 100.0, -5.0, xdd.data(), &dFy, &dMz);
   CHECK(r.ok);
-  std::printf("displaced gear: residual %.2e after %d Newton iterations\n", r.residual, r.iterations);
+  std::printf("displaced gear: residual %.2e after %d Newton iterations\n", r.residual,
+              r.iterations);
   CHECK(r.residual < 1e-10);
   Eigen::MatrixXd J, Jfd(s.n_constraints(), s.n_coordinates());
   s.constraint_jacobian(J);
@@ -215,8 +235,10 @@ int main() {
   Eigen::VectorXd nu, gamma;
   s.constraint_nu(nu);
   s.constraint_gamma(gamma);
-  const double ev = (J * s.qd() - nu).cwiseAbs().maxCoeff(), ea = (J * s.qdd() - gamma).cwiseAbs().maxCoeff();
-  std::printf("displaced gear: |Phi_q - FD| %.2e, |Phi_q qd - nu| %.2e, |Phi_q qdd - gamma| %.2e\n", ej, ev, ea);
+  const double ev = (J * s.qd() - nu).cwiseAbs().maxCoeff(),
+               ea = (J * s.qdd() - gamma).cwiseAbs().maxCoeff();
+  std::printf("displaced gear: |Phi_q - FD| %.2e, |Phi_q qd - nu| %.2e, |Phi_q qdd - gamma| %.2e\n",
+              ej, ev, ea);
   CHECK(ej < 1e-6);
   CHECK(ev < 1e-10);
   CHECK(ea < 1e-8);
@@ -229,8 +251,8 @@ int main() {
   gear::Structure st10 = st;
   st10.normal_modes = 10;
   gear::NoseGearSystem g10(st10);
-  std::printf("with 10 normal modes per body: %d coordinates (%d modal), %d independent\n", g10.system().n_coordinates(),
-              g10.system().n_modal(), g10.system().n_independent());
+  std::printf("with 10 normal modes per body: %d coordinates (%d modal), %d independent\n",
+              g10.system().n_coordinates(), g10.system().n_modal(), g10.system().n_independent());
   CHECK(g10.system().n_modal() == 29 + 40 && g10.system().n_independent() == 32 + 40);
   g10.assemble_guess(s0);
   CHECK(g10.system().check_independent(why));
@@ -243,7 +265,8 @@ int main() {
   gear::Forces f10 = f;
   f10.V = 40.0;
   f10.Fz = 30000.0;
-  check_jacobian(g10, f10, x10, xd10, 300.0, -20.0, "10 normal modes, V = 40, Fz = 30 kN, steered and moving");
+  check_jacobian(g10, f10, x10, xd10, 300.0, -20.0,
+                 "10 normal modes, V = 40, Fz = 30 kN, steered and moving");
   stiffness(st10);
   return fmubif_test::report("mbs_nose_gear");
 }

@@ -34,19 +34,24 @@ void build(System& s, bool natural) {
   link.name = "link2";
   link.r0 = Vec3(0.3, 0, -1.5 * L);
   const int b2 = s.add_body(link);
-  s.add_constraint(std::make_unique<RevoluteJoint>("hinge1", ground, hinge(Vec3::Zero()), b1, hinge(Vec3(0, 0, 0.5 * L))));
-  s.add_constraint(std::make_unique<RevoluteJoint>("hinge2", b1, hinge(Vec3(0, 0, -0.5 * L)), b2, hinge(Vec3(0, 0, 0.5 * L))));
+  s.add_constraint(std::make_unique<RevoluteJoint>("hinge1", ground, hinge(Vec3::Zero()), b1,
+                                                   hinge(Vec3(0, 0, 0.5 * L))));
+  s.add_constraint(std::make_unique<RevoluteJoint>("hinge2", b1, hinge(Vec3(0, 0, -0.5 * L)), b2,
+                                                   hinge(Vec3(0, 0, 0.5 * L))));
   s.add_force(std::make_unique<Gravity>(s, Vec3(0, 0, -g)));
   if (natural) {
-    s.add_independent(relative_rotation("theta1", ground, hinge(Vec3::Zero()), b1, hinge(Vec3(0, 0, 0.5 * L))));
-    s.add_independent(relative_rotation("theta2", b1, hinge(Vec3(0, 0, -0.5 * L)), b2, hinge(Vec3(0, 0, 0.5 * L))));
+    s.add_independent(
+        relative_rotation("theta1", ground, hinge(Vec3::Zero()), b1, hinge(Vec3(0, 0, 0.5 * L))));
+    s.add_independent(relative_rotation("theta2", b1, hinge(Vec3(0, 0, -0.5 * L)), b2,
+                                        hinge(Vec3(0, 0, 0.5 * L))));
   }
   s.assemble_initial_guess();
 }
 
 double energy(System& s) {
   double V = 0.0;
-  for (int b = 0; b < s.n_bodies(); ++b) V += s.body(b).mass * g * (s.q()(7 * b + 2) + 2.0 * L);  // zero hanging straight down
+  for (int b = 0; b < s.n_bodies(); ++b)
+    V += s.body(b).mass * g * (s.q()(7 * b + 2) + 2.0 * L);  // zero hanging straight down
   return s.kinetic_energy() + V;
 }
 
@@ -86,8 +91,10 @@ int main() {
     rhs(0.1 * k, y, yd);
     drift = std::max(drift, std::fabs(energy(s) - E0) / E0);
   }
-  std::printf("double pendulum: E0 = %.6f J, max relative energy drift over 10 s %.2e, %ld steps, "
-              "%d evaluations, max constraint residual %.2e\n", E0, drift, cv.steps(), evaluations, max_residual);
+  std::printf(
+      "double pendulum: E0 = %.6f J, max relative energy drift over 10 s %.2e, %ld steps, "
+      "%d evaluations, max constraint residual %.2e\n",
+      E0, drift, cv.steps(), evaluations, max_residual);
   CHECK(drift < 1e-6);
   CHECK(max_residual < 1e-10);
 
@@ -98,13 +105,15 @@ int main() {
   const std::vector<int> chosen = p.choose_independent_by_pivoting();
   CHECK(chosen.size() == 2);
   CHECK(p.check_independent(why));
-  std::printf("pivoting chose %s and %s\n", p.independent(0).name().c_str(), p.independent(1).name().c_str());
+  std::printf("pivoting chose %s and %s\n", p.independent(0).name().c_str(),
+              p.independent(1).name().c_str());
   // Solving positions for the chosen values from a perturbed guess returns the same configuration.
   const Eigen::VectorXd target = p.independent_values(), q_ref = p.q();
   p.q() += 0.05 * Eigen::VectorXd::Ones(p.n_coordinates());
   const SolveReport r = p.solve_positions(0.0, target);
   CHECK(r.ok);
-  std::printf("pivoted re-assembly: %d iterations, |q - q_ref| %.2e\n", r.iterations, (p.q() - q_ref).cwiseAbs().maxCoeff());
+  std::printf("pivoted re-assembly: %d iterations, |q - q_ref| %.2e\n", r.iterations,
+              (p.q() - q_ref).cwiseAbs().maxCoeff());
   CHECK((p.q() - q_ref).cwiseAbs().maxCoeff() < 1e-10);
   return fmubif_test::report("mbs_pendulum");
 }

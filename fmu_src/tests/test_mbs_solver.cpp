@@ -71,11 +71,13 @@ Reference reference(System& s, const Eigen::VectorXd& xd) {
 }
 
 template <class Model>
-void walk(const char* name, const std::vector<double>& x0, const std::vector<double>& xd0, int n_large) {
+void walk(const char* name, const std::vector<double>& x0, const std::vector<double>& xd0,
+          int n_large) {
   System s, fresh;
   Model m(s), mf(fresh);
   const int ni = s.n_independent();
-  Eigen::VectorXd x = Eigen::Map<const Eigen::VectorXd>(x0.data(), x0.size()).head(ni);  // lists long enough
+  // Lists long enough.
+  Eigen::VectorXd x = Eigen::Map<const Eigen::VectorXd>(x0.data(), x0.size()).head(ni);
   Eigen::VectorXd xd = Eigen::Map<const Eigen::VectorXd>(xd0.data(), xd0.size()).head(ni);
   double e_qd = 0, e_qdd = 0, e_lambda = 0, e_xdd = 0, e_order = 0;
   // steps: tiny (a difference quotient's), small (an integrator's), large (a continuation's), none
@@ -107,9 +109,12 @@ void walk(const char* name, const std::vector<double>& x0, const std::vector<dou
     }
     e_order = std::max(e_order, rel(xdd, xdd_fresh));
   }
-  std::printf("%s: %d coordinates, %d constraints; max relative difference to the dense reference: qd %.1e, qdd %.1e, "
-              "lambda %.1e, xdd %.1e; to a fresh solve %.1e; %ld factorisations in all, %ld at repeated states\n",
-              name, s.n_coordinates(), s.n_constraints(), e_qd, e_qdd, e_lambda, e_xdd, e_order, s.factorizations(), f_repeat);
+  std::printf(
+      "%s: %d coordinates, %d constraints; max relative difference to the dense reference: qd "
+      "%.1e, qdd %.1e, lambda %.1e, xdd %.1e; to a fresh solve %.1e; %ld factorisations in all, "
+      "%ld at repeated states\n",
+      name, s.n_coordinates(), s.n_constraints(), e_qd, e_qdd, e_lambda, e_xdd, e_order,
+      s.factorizations(), f_repeat);
   CHECK(e_qd < 1e-11);
   CHECK(e_qdd < 1e-11);
   CHECK(e_lambda < 1e-11);
@@ -124,7 +129,10 @@ void walk(const char* name, const std::vector<double>& x0, const std::vector<dou
 int main() {
   walk<DoublePendulum>("double pendulum", {0.7, -0.4}, {1.5, -2.0}, 2);
   walk<SliderCrank>("slider-crank", {0.3}, {2.5}, 1);
-  walk<FlexiblePendulum>("flexible pendulum", {0.5, 0.01, -0.004, 0.002, 0.001, -0.003, 0.002, 0.001, 0.0005, -0.001, 0.0, 0.001, 0.0, 0.002},
-                         {1.0, 0.1, -0.05, 0.02, 0.01, 0.03, -0.02, 0.01, 0.005, -0.01, 0.0, 0.01, 0.0, 0.02}, 1);
+  walk<FlexiblePendulum>(
+      "flexible pendulum",
+      {0.5, 0.01, -0.004, 0.002, 0.001, -0.003, 0.002, 0.001, 0.0005, -0.001, 0.0, 0.001, 0.0,
+       0.002},
+      {1.0, 0.1, -0.05, 0.02, 0.01, 0.03, -0.02, 0.01, 0.005, -0.01, 0.0, 0.01, 0.0, 0.02}, 1);
   return fmubif_test::report("mbs_solver");
 }

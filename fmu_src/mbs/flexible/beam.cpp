@@ -38,7 +38,8 @@ int BeamMesh::add_node(const Vec3& x) {
 }
 
 int BeamMesh::add_element(int i, int j, const Section& s, const Material& m, const Vec3& up) {
-  if (i < 0 || j < 0 || i >= n_nodes() || j >= n_nodes() || i == j) throw std::invalid_argument("beam element: bad nodes");
+  if (i < 0 || j < 0 || i >= n_nodes() || j >= n_nodes() || i == j)
+    throw std::invalid_argument("beam element: bad nodes");
   const Vec3 d = nodes_[j] - nodes_[i];
   if (d.norm() == 0.0 || d.cross(up).norm() <= 1e-9 * d.norm() * up.norm())
     throw std::invalid_argument("beam element: zero length or `up` parallel to the element");
@@ -46,7 +47,8 @@ int BeamMesh::add_element(int i, int j, const Section& s, const Material& m, con
   return static_cast<int>(elements_.size()) - 1;
 }
 
-int BeamMesh::add_line(int i, const Vec3& x, int n, const Section& s, const Material& m, const Vec3& up) {
+int BeamMesh::add_line(int i, const Vec3& x, int n, const Section& s, const Material& m,
+                       const Vec3& up) {
   const Vec3 x0 = nodes_.at(i);
   int prev = i;
   for (int k = 1; k <= n; ++k) {
@@ -95,7 +97,8 @@ Eigen::Matrix<double, 12, 12> BeamMesh::local_stiffness(int e) const {
     pair(v1, v1, 12 * c), pair(v2, v2, 12 * c), pair(v1, v2, -12 * c);
     pair(v1, t1, sign * 6 * L * c), pair(v1, t2, sign * 6 * L * c);
     pair(v2, t1, -sign * 6 * L * c), pair(v2, t2, -sign * 6 * L * c);
-    pair(t1, t1, (4 + phi) * L * L * c), pair(t2, t2, (4 + phi) * L * L * c), pair(t1, t2, (2 - phi) * L * L * c);
+    pair(t1, t1, (4 + phi) * L * L * c), pair(t2, t2, (4 + phi) * L * L * c),
+        pair(t1, t2, (2 - phi) * L * L * c);
   };
   bending(1, 5, 7, 11, s.Iz, +1.0);  // thz = dv/dx
   bending(2, 4, 8, 10, s.Iy, -1.0);  // thy = -dw/dx
@@ -121,8 +124,10 @@ Eigen::MatrixXd BeamMesh::mass() const {
   for (int e = 0; e < static_cast<int>(elements_.size()); ++e) {
     const BeamElement& el = elements_[e];
     const Section& s = el.section;
-    const double rho = el.material.rho, L = (nodes_[el.j] - nodes_[el.i]).norm(), mh = 0.5 * rho * s.A * L;
-    const Vec3 Jl(0.5 * rho * s.Ip * L, 0.5 * rho * s.Iy * L + mh * L * L / 12.0, 0.5 * rho * s.Iz * L + mh * L * L / 12.0);
+    const double rho = el.material.rho, L = (nodes_[el.j] - nodes_[el.i]).norm(),
+                 mh = 0.5 * rho * s.A * L;
+    const Vec3 Jl(0.5 * rho * s.Ip * L, 0.5 * rho * s.Iy * L + mh * L * L / 12.0,
+                  0.5 * rho * s.Iz * L + mh * L * L / 12.0);
     const Mat3 R = local_axes(e), Jg = R.transpose() * Jl.asDiagonal() * R;
     for (int n : {el.i, el.j}) {
       M.block<3, 3>(6 * n, 6 * n) += mh * Mat3::Identity();
@@ -159,7 +164,8 @@ std::vector<int> complement(int n, const std::vector<int>& removed) {
   return keep;
 }
 
-Eigen::MatrixXd submatrix(const Eigen::MatrixXd& M, const std::vector<int>& rows, const std::vector<int>& cols) {
+Eigen::MatrixXd submatrix(const Eigen::MatrixXd& M, const std::vector<int>& rows,
+                          const std::vector<int>& cols) {
   Eigen::MatrixXd S(rows.size(), cols.size());
   for (std::size_t i = 0; i < rows.size(); ++i)
     for (std::size_t j = 0; j < cols.size(); ++j) S(i, j) = M(rows[i], cols[j]);

@@ -16,17 +16,19 @@ struct Material {
   double E = 0.0;    // Young's modulus, Pa
   double G = 0.0;    // shear modulus, Pa
   double rho = 0.0;  // density, kg/m^3
-  static Material isotropic(double E, double nu, double rho) { return {E, E / (2.0 * (1.0 + nu)), rho}; }
+  static Material isotropic(double E, double nu, double rho) {
+    return {E, E / (2.0 * (1.0 + nu)), rho};
+  }
 };
 
 // Section properties in the element's local axes (x along the element, y and z across).
 struct Section {
-  double A = 0.0;       // area
-  double Iy = 0.0;      // second moment about local y (bending with deflection along z)
-  double Iz = 0.0;      // second moment about local z (deflection along y)
-  double J = 0.0;       // Saint-Venant torsion constant
-  double Ip = 0.0;      // polar second moment Iy + Iz (rotary inertia in torsion)
-  double kappa = 0.0;   // Timoshenko shear coefficient
+  double A = 0.0;      // area
+  double Iy = 0.0;     // second moment about local y (bending with deflection along z)
+  double Iz = 0.0;     // second moment about local z (deflection along y)
+  double J = 0.0;      // Saint-Venant torsion constant
+  double Ip = 0.0;     // polar second moment Iy + Iz (rotary inertia in torsion)
+  double kappa = 0.0;  // Timoshenko shear coefficient
   // Circular tube, outer and inner radius (ri = 0: solid); Cowper's shear coefficient.
   static Section tube(double ro, double ri, double nu = 0.3);
   // Rectangle, width b along local y and height h along local z; J from Saint-Venant's series.
@@ -34,22 +36,24 @@ struct Section {
 };
 
 struct BeamElement {
-  int i = 0, j = 0;          // node indices
+  int i = 0, j = 0;  // node indices
   Section section;
   Material material;
-  Vec3 up = Vec3::UnitZ();   // local z leans towards it (see BeamMesh::add_element)
+  Vec3 up = Vec3::UnitZ();  // local z leans towards it (see BeamMesh::add_element)
 };
 
 class BeamMesh {
  public:
-  bool timoshenko = false;   // shear deformation in the element stiffness
+  bool timoshenko = false;  // shear deformation in the element stiffness
 
   int add_node(const Vec3& x);
   // An element from node i to node j; `up` fixes the local axes: y = up cross x, z = x cross y
   // (local z leans towards `up`); `up` must not be parallel to the element.
-  int add_element(int i, int j, const Section& s, const Material& m, const Vec3& up = Vec3::UnitZ());
+  int add_element(int i, int j, const Section& s, const Material& m,
+                  const Vec3& up = Vec3::UnitZ());
   // n equal elements on a straight line from node i to a new end node at x; returns the end node.
-  int add_line(int i, const Vec3& x, int n, const Section& s, const Material& m, const Vec3& up = Vec3::UnitZ());
+  int add_line(int i, const Vec3& x, int n, const Section& s, const Material& m,
+               const Vec3& up = Vec3::UnitZ());
   // A concentrated mass with rotary inertia (global axes) at a node (a collar, a fitting).
   void add_point_mass(int node, double m, const Mat3& J = Mat3::Zero());
 
@@ -82,6 +86,7 @@ std::vector<int> node_dofs(const std::vector<int>& nodes);
 // All dofs 0 .. n-1 not in `removed`, in increasing order.
 std::vector<int> complement(int n, const std::vector<int>& removed);
 // M(rows, cols).
-Eigen::MatrixXd submatrix(const Eigen::MatrixXd& M, const std::vector<int>& rows, const std::vector<int>& cols);
+Eigen::MatrixXd submatrix(const Eigen::MatrixXd& M, const std::vector<int>& rows,
+                          const std::vector<int>& cols);
 
 }  // namespace fmubif::mbs

@@ -29,12 +29,12 @@ struct CraigBampton {
 
 // K, M of the free body (n_dof x n_dof, M positive definite); boundary: the interface dofs (they
 // must hold the body statically: K_ii positive definite); normal_modes: k >= 0.
-CraigBampton craig_bampton(const Eigen::MatrixXd& K, const Eigen::MatrixXd& M, const std::vector<int>& boundary,
-                           int normal_modes);
+CraigBampton craig_bampton(const Eigen::MatrixXd& K, const Eigen::MatrixXd& M,
+                           const std::vector<int>& boundary, int normal_modes);
 
 struct DeformationModes {
-  Eigen::MatrixXd Phi;     // n_dof x n_eta, mass-normalised (Phi^T M Phi = I)
-  Eigen::VectorXd omega2;  // Phi^T K Phi = diag(omega2), ascending
+  Eigen::MatrixXd Phi;           // n_dof x n_eta, mass-normalised (Phi^T M Phi = I)
+  Eigen::VectorXd omega2;        // Phi^T K Phi = diag(omega2), ascending
   Eigen::VectorXd rigid_omega2;  // the six dropped eigenvalues (zero up to rounding)
 };
 

@@ -5,7 +5,8 @@
 
 namespace fmubif::mbs {
 
-std::shared_ptr<const FlexibleModel> make_flexible_model(const BeamMesh& mesh, const DeformationModes& modes,
+std::shared_ptr<const FlexibleModel> make_flexible_model(const BeamMesh& mesh,
+                                                         const DeformationModes& modes,
                                                          double damping_ratio) {
   auto f = std::make_shared<FlexibleModel>();
   const Eigen::MatrixXd M = mesh.mass();

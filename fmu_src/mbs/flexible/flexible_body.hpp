@@ -27,18 +27,19 @@ class BeamMesh;
 struct DeformationModes;
 
 struct FlexibleModel {
-  NodalShapes shapes;            // nodes and mode shapes in the floating frame
-  std::vector<double> m;         // node masses
-  std::vector<Mat3> J;           // node rotary inertias (frame axes)
-  Eigen::MatrixXd K, D;          // modal stiffness and damping (n_eta x n_eta)
-  Vec3 origin = Vec3::Zero();    // the frame origin in mesh coordinates (the centre of mass)
+  NodalShapes shapes;          // nodes and mode shapes in the floating frame
+  std::vector<double> m;       // node masses
+  std::vector<Mat3> J;         // node rotary inertias (frame axes)
+  Eigen::MatrixXd K, D;        // modal stiffness and damping (n_eta x n_eta)
+  Vec3 origin = Vec3::Zero();  // the frame origin in mesh coordinates (the centre of mass)
   int n_modes() const { return static_cast<int>(K.rows()); }
   // Position in the floating frame of a point given in mesh coordinates (for joint attachments).
   Vec3 frame_point(const Vec3& x) const { return x - origin; }
 };
 
 // From a mesh and its deformation modes; damping_ratio zeta gives D = diag(2 zeta omega_i).
-std::shared_ptr<const FlexibleModel> make_flexible_model(const BeamMesh& mesh, const DeformationModes& modes,
+std::shared_ptr<const FlexibleModel> make_flexible_model(const BeamMesh& mesh,
+                                                         const DeformationModes& modes,
                                                          double damping_ratio);
 
 // A Body carrying the model, with its undeformed total mass and inertia about the frame origin
