@@ -146,3 +146,10 @@ def spring_chain_fd_fmu() -> Path:
 def stateless_fmu() -> Path:
     """Stateless.fmu (tests/fixtures/stateless): no states, a tunable `a` and an output y = 2 a."""
     return _fixture_fmu("Stateless", "stateless")
+
+
+@pytest.fixture(scope="session")
+def castor_damper_fmu() -> Path:
+    """CastorDamper.fmu (tests/fixtures/castor_damper): TrailingWheel's castor with the gear's
+    damper c2 w (sqrt(w^2 + w0^2) - w0) in place of the cubic one (c2, w0 tunable)."""
+    return _fixture_fmu("CastorDamper", "castor_damper")
