@@ -21,17 +21,21 @@ from typing import TYPE_CHECKING, Any, Mapping, Optional, Sequence
 import numpy as np
 
 from continuation import Branch, plot_branch
-from continuation.plot import branch_values
+from continuation.plot import branch_values, draw_styled
 
 from .results import save_figure
 
 if TYPE_CHECKING:
+    from continuation import CycleBranch
+
     from .compare import Comparison
 
 Doc = Mapping[str, Any]
 SPECIAL = ("HB", "LP", "BP")
 DEGREES_PER_RADIAN = 180.0 / np.pi
 VERDICT_COLORS = {"s": "tab:green", "u": "tab:red", "m": "tab:orange"}
+CYCLE_COLORS = ("tab:orange", "tab:green", "tab:purple", "tab:brown")
+CYCLES_FOLDER = "cycles"  # a study's families of cycles (harness.study_cycles)
 
 
 def _figure(size: tuple[float, float]) -> Any:
@@ -54,16 +58,26 @@ def axis(units: Mapping[str, str], name: str) -> tuple[str, float]:
     return unit_label(units, name), 1.0
 
 
-def branch_figure(branch: Branch, y: str | int = "norm", units: Mapping[str, str] = {}) -> Any:
-    """Two panels: the branch (stable solid, unstable dashed, labels) and, below it, the
-    largest real part of the eigenvalues, whose zero crossings are the bifurcations."""
+def branch_figure(branch: Branch, y: str | int = "norm", units: Mapping[str, str] = {},
+                  cycles: Sequence["CycleBranch"] = ()) -> Any:
+    """Two panels: the branch (stable solid, unstable dashed, labels), with the limit cycles
+    born on it drawn as the largest and smallest value of `y` along each orbit, and below
+    it the largest real part of the eigenvalues, whose zero crossings are the bifurcations."""
     fig = _figure((7, 6))
     top, bottom = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 2]})
     xlabel = unit_label(units, branch.parameter)
     ylabel, scale = axis(units, y) if isinstance(y, str) and y != "norm" else (None, 1.0)
     plot_branch(branch, y=y, ax=top, scale=scale, ylabel=ylabel)
     values, _ = branch_values(branch, y)
-    if np.max(np.abs(values), initial=0.0) < 1e-12:
+    drawn = [c for c in cycles if y in c.state_names]
+    for i, family in enumerate(drawn):
+        _draw_envelope(top, family, str(y), scale, CYCLE_COLORS[i % len(CYCLE_COLORS)])
+    if drawn:
+        top.set_autoscaley_on(True)
+        top.relim()
+        top.autoscale_view()  # plot_branch fixed the limits to the equilibria alone
+        top.legend(handles=_cycle_legend(), loc="best", fontsize=8)
+    elif np.max(np.abs(values), initial=0.0) < 1e-12:
         top.set_ylim(-1.0, 1.0)  # a branch at zero: show it at zero, not its round-off
     fixed = ", ".join(f"{k} = {v:g}" for k, v in branch.fixed.items())
     top.set_title(f"equilibria in {branch.parameter}" + (f"; {fixed}" if fixed else ""))
@@ -76,6 +90,52 @@ def branch_figure(branch: Branch, y: str | int = "norm", units: Mapping[str, str
     for ax in (top, bottom):
         ax.grid(True, alpha=0.3)
     return fig
+
+
+def _draw_envelope(ax: Any, family: "CycleBranch", state: str, scale: float, color: str) -> None:
+    """The extremes of `state` along the family's orbits (stable solid, unstable dashed)."""
+    i = family.state_names.index(state)
+    p = family.p
+    stable = family.stable
+    labels = [pt.label if pt.label not in (None, "HB") else None for pt in family.points]
+    for extreme in ("maximum", "minimum"):
+        values = np.array([getattr(pt, extreme)[i] for pt in family.points]) * scale
+        draw_styled(ax, p, values, stable, labels, color)
+
+
+def _cycle_legend() -> list[Any]:
+    from matplotlib.lines import Line2D
+
+    return [Line2D([], [], color="tab:blue", label="equilibria"),
+            Line2D([], [], color=CYCLE_COLORS[0], label="limit cycles: max and min"),
+            Line2D([], [], color="0.4", linestyle="--", label="unstable")]
+
+
+def amplitude_map_figure(sweep: Doc, families: Mapping[float, Sequence["CycleBranch"]],
+                         state: str, units: Mapping[str, str] = {}) -> Any:
+    """The cycles' amplitude of `state` over (parameter, across): every orbit of every
+    family at its parameter and level, coloured by amplitude (stable dots, unstable
+    crosses), over the sweep's Hopf points. `units`: of the states (a branch's "units")."""
+    parameter, across = sweep["parameter"], sweep["across"]
+    label, scale = axis(units, state)
+    ax = _figure((7, 4.5)).add_subplot()
+    points = [(pt.p, level, pt.amplitude[f.state_names.index(state)] * scale, pt.stable)
+              for level, fams in families.items() for f in fams if state in f.state_names
+              for pt in f.points]
+    if points:
+        p, lv, amp, stable = (np.array(v) for v in zip(*points))
+        stable = stable.astype(bool)
+        norm = dict(vmin=0.0, vmax=float(np.max(amp)) or 1.0, cmap="viridis")
+        shown = ax.scatter(p[stable], lv[stable], c=amp[stable], marker="o", s=18, **norm)
+        ax.scatter(p[~stable], lv[~stable], c=amp[~stable], marker="x", s=18, **norm)
+        ax.figure.colorbar(shown, ax=ax, label=f"amplitude of {label}")
+    _mark_hopf(ax, sweep)
+    if sweep["boundary"]:
+        ax.legend(loc="upper right")  # not beside the axes, where the colour bar is
+    _label_axes(ax, sweep, parameter, across)
+    ax.set_title("limit-cycle amplitude: stable dots, unstable crosses")
+    ax.grid(True, alpha=0.3)
+    return ax.figure
 
 
 def unstable_intervals(branch: Doc) -> list[tuple[float, float]]:
@@ -266,15 +326,38 @@ def figures(folder: Path) -> dict[str, Any]:
     out: dict[str, Any] = {}
     branch, sweep, verify = read("branch.json"), read("sweep.json"), read("verify.json")
     if branch is not None:
-        out["branch"] = branch_figure(Branch.from_dict(branch), branch.get("plot_state", "norm"),
-                                      branch.get("units") or {})
+        y = branch.get("plot_state", "norm")
+        out["branch"] = branch_figure(Branch.from_dict(branch), y, branch.get("units") or {},
+                                      read_families(folder / CYCLES_FOLDER))
     if sweep is not None:
         out["sweep"] = sweep_figure(sweep)
         on_plane = verify is not None and {sweep["parameter"], sweep["across"]} <= set(verify["axes"])
         out["boundary"] = boundary_figure(sweep, verify if on_plane else None)
+        levels = _families_by_level(folder / CYCLES_FOLDER, sweep["across"])
+        if levels and branch is not None and branch.get("plot_state", "norm") != "norm":
+            out["amplitude_map"] = amplitude_map_figure(sweep, levels, branch["plot_state"],
+                                                        branch.get("units") or {})
     if verify is not None:
         out["verify"] = verify_figure(verify)
     return out
+
+
+def read_families(folder: Path) -> list["CycleBranch"]:
+    """The families of cycles (cycles_<k>.json) in `folder`, in the order of k."""
+    from continuation import CycleBranch
+
+    files = sorted(folder.glob("cycles_*.json"), key=lambda f: int(f.stem.split("_")[-1]))
+    return [CycleBranch.from_dict(json.loads(f.read_text(encoding="utf-8"))) for f in files]
+
+
+def _families_by_level(folder: Path, across: str) -> dict[float, list["CycleBranch"]]:
+    """The families of the sweep's branches, in folder/<across>=<level>/, by level."""
+    levels = {}
+    for sub in folder.glob(f"{across}=*"):
+        found = read_families(sub)
+        if found:
+            levels[float(sub.name.partition("=")[2])] = found
+    return dict(sorted(levels.items()))
 
 
 def draw_all(folder: Path, names: Sequence[str] = (), overwrite: bool = True) -> list[Path]:

@@ -1,12 +1,14 @@
 """`fmubif study`: the paper's analysis on an embedded model with its defaults.
 
 Phases, each written before the next starts: the one-parameter branch (the paper's Fig. 6),
-the quasi-2-parameter sweep (its Fig. 7a) with the stability boundary, the time-domain
-grid marked s/u/m on the boundary with the unstable region shaded (its Fig. 7b), then
-report.md with the Hopf table, the agreement of the runs with the continuation, and the
-cost of every phase. Branches and runs go in parallel with `Parallel`; an interrupted study
-resumes (`resume=True`) from the branches and runs it finished.
-(Two-parameter Hopf-curve continuation would be one more phase after the sweep.)
+the quasi-2-parameter sweep (its Fig. 7a) with the stability boundary, the limit cycles
+born at the Hopf points (the shimmy amplitude: the branch's families, drawn above its
+equilibria in Fig. 6, or with `cycles="all"` every sweep branch's too, and their amplitude
+map), the time-domain grid marked s/u/m on the boundary with the unstable region shaded
+(its Fig. 7b), then report.md with the Hopf table, the cycles, the agreement of the runs
+with the continuation, and the cost of every phase. Branches, families and runs go in
+parallel with `Parallel`; an interrupted study resumes (`resume=True`) from the pieces it
+finished.
 """
 from __future__ import annotations
 
@@ -18,16 +20,27 @@ from typing import Mapping, Optional, Sequence
 
 from . import plots
 from .analysis import (BranchRequest, BranchRun, branch_from_record, branch_settings, hopf_table,
-                       run_branch, run_sweep, sweep_values, write_branch, write_sweep)
+                       run_branch, run_sweep, sweep_values, variable_units, write_branch,
+                       write_sweep)
+from .cycles import FamilyOptions
 from .fmi.embedded import DEFAULT_MODEL, embedded_fmu
 from .parallel import Parallel
 from .results import write_text_atomic
 from .resume import prepare_folder
 from .settle import SettleOptions
+from .study_cycles import CYCLES, StudyCycles, cycles_table, run_study_cycles
 from .verify import (VerifyOptions, VerifyRequest, agreement_table, compare, run_verify,
                      verify_document, write_verify)
 
 Range = tuple[float, float, int]  # LO, HI, N
+L1_MEANING = (
+    "l1 is the first Lyapunov coefficient for the critical eigenvector normalised to |q| = 1 in "
+    "the FMU's own units. Its sign is the criticality (negative: supercritical, a small stable "
+    "cycle grows from the Hopf point; positive: subcritical, a jump); 'degenerate' when its "
+    "error bound does not exclude zero. Its magnitude depends on how the states are scaled and "
+    "on the smallest nonlinearity at the equilibrium: a damper whose |w| is smoothed over w0 "
+    "gives l1 ~ 1/w0 (docs/damper_smoothing.md), so it does not measure how large the "
+    "oscillation gets; the limit cycles do.")
 MARGIN = 0.02  # runs nearer the boundary than this (relative, in the parameter) may be 'm'
 
 
@@ -46,6 +59,12 @@ class StudyPlan:
     plot_state: str = "norm"
     settle: SettleOptions = SettleOptions()  # where each branch starts (the sweep's too)
     verify: VerifyOptions = VerifyOptions()
+    cycles: str = "branch"  # limit cycles of: "none", "branch" (the one branch), "all"
+    cycle_options: FamilyOptions = FamilyOptions()
+
+    def __post_init__(self) -> None:
+        if self.cycles not in CYCLES:
+            raise ValueError(f"cycles {self.cycles!r}: choose from {', '.join(CYCLES)}")
 
 
 # TrailingWheel's Hopf points in (V, c) have a closed form (docs/trailing_wheel.md); its
@@ -140,6 +159,11 @@ def run_study(out: Path, model: str = DEFAULT_MODEL, progress: bool = True,
     sweep = run_sweep(request, plan.across, sweep_values(*plan.sweep), progress=progress, out=out,
                       overwrite=overwrite, parallel=parallel, resume=resume)
     write_sweep(sweep, out, overwrite=final)
+    t_sweep = time.perf_counter()
+    found = run_study_cycles(plan.cycles, out, fmu, plan.across, plan.cycle_options, parallel,
+                             resume, progress)
+    if found.count:
+        plots.draw_all(out, names=["branch", "amplitude_map"], overwrite=True)  # with the cycles
     t2 = time.perf_counter()
     grid = run_verify(verify_request, progress=progress, out=out, overwrite=overwrite,
                       parallel=parallel, resume=resume)
@@ -151,21 +175,52 @@ def run_study(out: Path, model: str = DEFAULT_MODEL, progress: bool = True,
         Phase(f"one branch (settle {branch_run.seconds.get('settle', 0.0):.3g} s)", t1 - t0,
               branch_run.seconds.get("total", 0.0), branch_run.calls, int(not branch_resumed),
               int(branch_resumed)),
-        Phase(f"sweep of {len(sweep.runs)} branches", t2 - t1,
+        Phase(f"sweep of {len(sweep.runs)} branches", t_sweep - t1,
               sum(r.seconds.get("total", 0.0) for r in sweep.runs), _sum_calls([r.calls for r in sweep.runs]),
               len(sweep.runs) + len(sweep.failed) - len(sweep.resumed), len(sweep.resumed)),
+        Phase(f"limit cycles ({_families(found.count)})", t2 - t_sweep,
+              sum(f.diagnostics.get("seconds", 0.0) for f in found.families()),
+              {}, found.computed, found.count - found.computed),
         Phase(f"time-domain grid of {len(grid.runs)} runs", t3 - t2,
               sum(r["seconds"] for r in grid.runs), _sum_calls([r["calls"] for r in grid.runs]),
               len(grid.runs) + len(grid.failed) - len(grid.resumed), len(grid.resumed)),
     ]
     sweep_doc = json.loads((out / "sweep.json").read_text(encoding="utf-8"))
     comparisons = compare(verify_document(grid), sweep_doc) if sweep.runs else []
-    report = _report(plan, fmu, branch_run, sweep, grid, comparisons, phases, parallel)
+    report = _report(plan, fmu, branch_run, sweep, found, grid, comparisons, phases, parallel)
     return write_text_atomic(out / "report.md", report, overwrite=final)
 
 
-def _report(plan: StudyPlan, fmu: Path, branch_run: BranchRun, sweep, grid, comparisons,
-            phases: Sequence[Phase], parallel: Parallel) -> str:
+def _families(count: int) -> str:
+    return f"{count} famil{'y' if count == 1 else 'ies'}"
+
+
+def _cycles_section(plan: StudyPlan, branch_run: BranchRun, found: StudyCycles) -> list[str]:
+    """The report's limit cycles: the branch's families, the amplitude map, what failed."""
+    if plan.cycles == "none":
+        return []
+    state = plan.plot_state if plan.plot_state != "norm" else branch_run.branch.state_names[0]
+    units = variable_units(branch_run.fmu["path"], [state])
+    lines = [f"## Limit cycles ({_families(found.count)})", ""]
+    if found.branch:
+        lines += ["Born at the branch's Hopf points, drawn above its equilibria in the branch "
+                  "figure (largest and smallest value over each orbit).", "",
+                  cycles_table(found.branch, state, units, found.shared), ""]
+    else:
+        lines += ["The branch has no family of cycles (no Hopf point, or none computed).", ""]
+    if found.sweep:
+        lines += [f"Every branch of the sweep: "
+                  f"{_families(sum(len(f) for f in found.sweep.values()))}; amplitude of {state} "
+                  f"over ({plan.parameter}, {plan.across}):", "",
+                  "![amplitude map](amplitude_map.png)", ""]
+    for level, k, error in found.failed:
+        at = "the branch" if level is None else f"{plan.across} = {level:g}"
+        lines.append(f"- no family from HB {k} of {at}: {error}")
+    return lines + ([""] if found.failed else [])
+
+
+def _report(plan: StudyPlan, fmu: Path, branch_run: BranchRun, sweep, found: StudyCycles, grid,
+            comparisons, phases: Sequence[Phase], parallel: Parallel) -> str:
     fixed = ", ".join(f"{k} = {v:g}" for k, v in plan.values.items()) or "model defaults"
     # an FMU rebuilt while the study ran would mix two models' results
     guids = sorted({branch_run.fmu["guid"], *(r.fmu["guid"] for r in sweep.runs),
@@ -190,6 +245,8 @@ def _report(plan: StudyPlan, fmu: Path, branch_run: BranchRun, sweep, grid, comp
         "",
         hopf_table([branch_run.branch]),
         "",
+        L1_MEANING + ("" if plan.cycles != "none" else " (`--cycles branch` computes them.)"),
+        "",
         f"Ended: {branch_run.branch.message}.",
         "",
         f"## Quasi-2-parameter sweep: {n} branches, {plan.across} from {lo:g} to {hi:g}",
@@ -200,6 +257,7 @@ def _report(plan: StudyPlan, fmu: Path, branch_run: BranchRun, sweep, grid, comp
         "",
         *[f"- no branch at {plan.across} = {f[plan.across]:g}: {f['error']}" for f in sweep.failed],
         "",
+        *_cycles_section(plan, branch_run, found),
         f"## Time-domain verification: {len(grid.runs)} runs",
         "",
         "![boundary](boundary.png)",

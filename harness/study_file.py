@@ -3,7 +3,7 @@
 `write_config(plan, fmu)` writes a plan as a study file, one comment line per key (by hand:
 tomllib only reads); `read_config(path)` reads one back into the FMU and its `StudyPlan`.
 Every table and key is checked against the fields of `StudyPlan`, `VerifyOptions`,
-`SettleOptions` and `IntegratorOptions`, every variable name against the FMU's model
+`SettleOptions`, `IntegratorOptions` and `FamilyOptions`, every variable name against the FMU's model
 description; a mistake raises `StudyFileError` naming the file, the key and the closest
 valid names. A relative FMU path is relative to the study file's folder.
 """
@@ -16,10 +16,12 @@ import tomllib
 from pathlib import Path
 from typing import Any, Mapping
 
+from .cycles import FamilyOptions
 from .errors import FmuError, StudyFileError, closest_names
 from .fmi.archive import check_fmu
 from .settle import SettleOptions
 from .study import StudyPlan
+from .study_cycles import CYCLES
 from .verify import VerifyOptions
 
 # One comment per key; the keys of the file are these (and the fields they describe).
@@ -33,6 +35,8 @@ TOP = {
     "sweep": "[LO, HI, N]: N values of the sweep parameter from LO to HI",
     "grid": "[[LO, HI, N], [LO, HI, N]]: time-domain runs, primary x sweep parameter",
     "plot_state": "the state drawn against the primary parameter (\"norm\": the norm of x)",
+    "cycles": "limit cycles born at the Hopf points of: \"branch\" (the one branch), \"all\" "
+              "(every branch of the sweep too) or \"none\"",
 }
 VALUES = "fixed settings: NAME = VALUE for parameters or inputs of the FMU"
 OPTIONS = {
@@ -66,6 +70,12 @@ OPTIONS = {
         "min_change": "... and the envelope changed by this much (log); else the run is doubled ...",
         "t_max": "... up to this window (s): a run still undecided there is 'm'",
     },
+    "cycle_options": {
+        "points": "point budget of each family of cycles",
+        "ntst": "mesh intervals per orbit",
+        "ncol": "collocation points per interval",
+        "steps": "the largest arclength step is the parameter range / steps",
+    },
     "settle.integrator": {
         "method": "stiff integrator: \"BDF\" or \"Radau\"",
         "rtol": "relative tolerance",
@@ -80,7 +90,8 @@ OPTIONS["verify.settle.integrator"] = OPTIONS["settle.integrator"]
 # the heading comment of each table
 HEADINGS = {"settle": "the equilibrium each branch starts from: Newton, else a simulation and Newton",
             "verify": "the time-domain runs",
-            "verify.settle": "the equilibrium each run starts from (as [settle])"}
+            "verify.settle": "the equilibrium each run starts from (as [settle])",
+            "cycle_options": "how each family of limit cycles is discretised and how far it goes"}
 
 
 def _toml(value: Any) -> str:
@@ -113,7 +124,8 @@ def write_config(plan: StudyPlan, fmu: Path) -> str:
     tables = {"settle": plan.settle, "settle.integrator": plan.settle.integrator,
               "verify": plan.verify, "verify.window": plan.verify.window,
               "verify.settle": plan.verify.settle,
-              "verify.settle.integrator": plan.verify.settle.integrator}
+              "verify.settle.integrator": plan.verify.settle.integrator,
+              "cycle_options": plan.cycle_options}
     for table, obj in tables.items():
         lines += [""] + ([f"# {HEADINGS[table]}"] if table in HEADINGS else []) + [f"[{table}]"]
         for key, comment in OPTIONS[table].items():
@@ -190,6 +202,12 @@ def _options(path: Path, table: Any, obj: Any, name: str) -> Any:
         raise _fail(path, name, str(exc)) from None
 
 
+def _choice(path: Path, key: str, value: str, choices: tuple[str, ...]) -> str:
+    if value not in choices:
+        raise _fail(path, key, f"expected one of {', '.join(map(repr, choices))}, got {value!r}")
+    return value
+
+
 def _check_fmu(path: Path, fmu: Path):
     if not fmu.exists():
         near = closest_names(fmu.name, [p.name for p in fmu.parent.glob("*.fmu")]) \
@@ -211,12 +229,12 @@ def read_config(path: Path | str) -> tuple[Path, StudyPlan]:
         raise StudyFileError(path, "no such study file") from None
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise StudyFileError(path, f"not a readable TOML file: {exc}") from None
-    known = [*TOP, "values", "settle", "verify"]
+    known = [*TOP, "values", "settle", "verify", "cycle_options"]
     _unknown(path, doc, known, "")
     for key in ("fmu", "parameter", "start", "stop", "across", "sweep", "grid"):
         if key not in doc:
             raise _fail(path, key, f"missing (a study file needs {', '.join(known[:8])})")
-    for key in ("fmu", "model", "parameter", "across", "plot_state"):
+    for key in ("fmu", "model", "parameter", "across", "plot_state", "cycles"):
         if key in doc and not isinstance(doc[key], str):
             raise _fail(path, key, f"expected a string, got {doc[key]!r}")
     fmu = Path(doc["fmu"]).expanduser()
@@ -236,7 +254,10 @@ def read_config(path: Path | str) -> tuple[Path, StudyPlan]:
         values={k: _number(path, f"values.{k}", v) for k, v in values.items()},
         plot_state=doc.get("plot_state", "norm"),
         settle=_options(path, doc.get("settle", {}), SettleOptions(), "settle"),
-        verify=_options(path, doc.get("verify", {}), VerifyOptions(), "verify"))
+        verify=_options(path, doc.get("verify", {}), VerifyOptions(), "verify"),
+        cycles=_choice(path, "cycles", doc.get("cycles", StudyPlan.cycles), CYCLES),
+        cycle_options=_options(path, doc.get("cycle_options", {}), FamilyOptions(),
+                               "cycle_options"))
     names = [v.name for v in md.modelVariables]
     checks = [("parameter", plan.parameter), ("across", plan.across),
               *((f"values.{k}", k) for k in plan.values)]

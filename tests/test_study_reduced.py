@@ -116,3 +116,37 @@ def test_resumed_study_computes_only_what_is_missing(study: Path, tmp_path: Path
     assert [(r["V"], r["c"], r["verdict"], r["growth_rate"]) for r in new] == \
         [(r["V"], r["c"], r["verdict"], r["growth_rate"]) for r in old]
     assert "| one branch" in (folder / "report.md").read_text()
+
+
+def test_study_cycles_run_from_one_hopf_point_to_the_other(study: Path, trailing_wheel) -> None:
+    """The branch's limit cycles (issue 20): the family born at the first Hopf point ends at
+    the second, both located on the closed-form Routh-Hurwitz speeds to 1e-6 relative (the
+    family's end is found by Brent on the equilibria's eigenvalues, to ~1e-8 of the range);
+    the period at either end is 2 pi / omega of the closed-form critical pair to 1e-6; the
+    second Hopf point starts no family of its own (it would retrace the same orbits)."""
+    family = _read(study / "cycles" / "cycles_1.json")
+    assert family["schema"] == "fmubif.cycles/1" and family["finished"]
+    assert not (study / "cycles" / "cycles_2.json").exists()
+    speeds = [v for v in trailing_wheel.critical_speeds(c3=1.0) if v < 80.0]
+    ends = [sp for sp in family["special"] if sp["label"] == "HB"]
+    np.testing.assert_allclose([sp["p"] for sp in ends], speeds, rtol=1e-6)
+    for sp in ends:
+        omega = max(trailing_wheel.eigenvalues(V=sp["p"]).imag)
+        np.testing.assert_allclose(sp["period"], 2 * np.pi / omega, rtol=1e-6)
+    assert max(pt["amplitude"]["psi"] for pt in family["points"]) > 0.01  # a real orbit
+
+
+def test_report_tabulates_the_cycles_in_degrees(study: Path) -> None:
+    """report.md's table of the family: each row's amplitude is the family's amplitude of psi
+    (stored in rad, the unit the FMU declares) in degrees, to the 4 digits printed."""
+    report = (study / "report.md").read_text()
+    assert "## Limit cycles (1 family)" in report and "| HB | V | amplitude of psi (deg) |" in report
+    assert "HB 2: the family of HB 1 ends there" in report
+    points = {round(pt["p"], 12): pt for pt in _read(study / "cycles" / "cycles_1.json")["points"]}
+    rows = [line.split("|")[1:-1] for line in report.splitlines() if line.startswith("| 1 |")]
+    assert len(rows) >= 5
+    for _, v, amplitude, freq, _ in rows:
+        pt = min(points.values(), key=lambda q: abs(q["p"] - float(v)))
+        np.testing.assert_allclose(float(amplitude), np.degrees(pt["amplitude"]["psi"]),
+                                   rtol=5e-4, atol=1e-12)
+        np.testing.assert_allclose(float(freq), 1.0 / pt["period"], rtol=5e-4)

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from ..fmi.embedded import DEFAULT_MODEL, embedded_fmu
 from ..study import PLANS, StudyPlan, plan_with, run_study
+from ..study_cycles import CYCLES
 from ..study_file import read_config, write_config
 from .arguments import (add_output_arguments, add_resume_arguments, add_settle_arguments, parallel,
                         parse_range, settle_options)
@@ -32,6 +33,11 @@ def add_study_arguments(parser: argparse.ArgumentParser) -> None:
                         metavar="NAME=LO:HI:N",
                         help="another time-domain grid than the model's: twice, parameter then "
                              "second parameter")
+    parser.add_argument("--cycles", choices=CYCLES, default=None,
+                        help="limit cycles (the shimmy amplitude) born at the Hopf points of: "
+                             "the one branch (drawn above it in branch.png), every branch of the "
+                             "sweep too (and amplitude_map.png), or none (default: the plan's, "
+                             "branch)")
     add_output_arguments(parser, default=Path("out/study"))
     add_resume_arguments(parser, jobs=os.cpu_count() or 1,
                          jobs_help="worker processes for branches and runs (default: one per "
@@ -70,7 +76,8 @@ def run_study_command(args: argparse.Namespace) -> int:
     else:
         plan = PLANS[args.model or DEFAULT_MODEL]
         fmu = embedded_fmu(plan.model)
-    plan = replace(_study_plan(args, plan), settle=settle_options(args, plan.settle))
+    plan = replace(_study_plan(args, plan), settle=settle_options(args, plan.settle),
+                   cycles=args.cycles or plan.cycles)
     if args.write_config:
         print(write_config(plan, fmu), end="")
         return 0

@@ -1,0 +1,143 @@
+"""The study's limit cycles: the shimmy amplitude born at each Hopf point of the study's
+branch (drawn above the equilibria in Fig. 6) and, on request, of every branch of the sweep
+(the amplitude map over both parameters), with the report's table of them.
+
+Families go to out/cycles/cycles_<k>.json (the one-parameter branch) and, for the sweep,
+out/cycles/<across>=<value>/cycles_<k>.json; each is written as its points are found and
+resumed where it stopped (see `harness.cycles`).
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Mapping, Optional
+
+import numpy as np
+
+from continuation import Branch
+
+from . import cycles
+from .parallel import Parallel
+from .plots import CYCLES_FOLDER, axis
+
+if TYPE_CHECKING:
+    from continuation import CycleBranch
+
+CYCLES = ("none", "branch", "all")  # which branches' families a study continues
+TABLE_ROWS = 6  # points of each family the report tabulates
+# A family ends at one of the branch's Hopf points when it locates a Hopf point this close
+# (relative to the branch's parameter range; both are located to ~1e-8 of it).
+SAME_HOPF = 1e-5
+
+
+@dataclass
+class StudyCycles:
+    """The families of the branch and of the sweep's branches (by level of `across`), and
+    the Hopf points whose family could not be computed (level, k, error; level None: the
+    study's branch)."""
+
+    branch: dict[int, "CycleBranch"] = field(default_factory=dict)
+    sweep: dict[float, dict[int, "CycleBranch"]] = field(default_factory=dict)
+    failed: list[tuple[Optional[float], int, str]] = field(default_factory=list)
+    shared: dict[int, int] = field(default_factory=dict)  # the branch's HB -> family ending there
+    computed: int = 0
+
+    @property
+    def count(self) -> int:
+        return len(self.families())
+
+    def families(self) -> list["CycleBranch"]:
+        return [*self.branch.values(), *(f for fams in self.sweep.values() for f in fams.values())]
+
+
+def sweep_folder(out: Path, across: str, level: float) -> Path:
+    return out / CYCLES_FOLDER / f"{across}={level:.9g}"
+
+
+def _source(path: Path, doc: Mapping[str, Any], fmu: Path) -> cycles.BranchSource:
+    return cycles.BranchSource(path, dict(doc), Branch.from_dict(dict(doc)), fmu)
+
+
+def run_study_cycles(which: str, out: Path, fmu: Path, across: str,
+                     options: cycles.FamilyOptions, parallel: Parallel, resume: bool,
+                     progress: bool) -> StudyCycles:
+    """The families `which` asks for ("branch" or "all"), from the branch and sweep files
+    the earlier phases wrote in `out`; finished families of an earlier run are read back."""
+    if which not in CYCLES:
+        raise ValueError(f"cycles {which!r}: choose from {', '.join(CYCLES)}")
+    result = StudyCycles()
+    if which == "none":
+        return result
+    sources: list[tuple[Optional[float], cycles.BranchSource, Path]] = []
+    doc = json.loads((out / "branch.json").read_text(encoding="utf-8"))
+    sources.append((None, _source(out / "branch.json", doc, fmu), out / CYCLES_FOLDER))
+    if which == "all":
+        for path in sorted((out / "branches").glob("*.json")):
+            doc = json.loads(path.read_text(encoding="utf-8"))
+            level = float(doc["fixed"][across])
+            sources.append((level, _source(path, doc, fmu), sweep_folder(out, across, level)))
+    for level, source, folder in sources:
+        families, failed, shared, computed = _families_of(source, folder, options, parallel,
+                                                          resume, progress)
+        result.computed += computed
+        if level is None:
+            result.branch, result.shared = families, shared
+        else:
+            result.sweep[level] = families
+        result.failed += [(level, k, error) for k, error in failed.items()]
+    return result
+
+
+def _families_of(source: cycles.BranchSource, folder: Path, options: cycles.FamilyOptions,
+                 parallel: Parallel, resume: bool, progress: bool
+                 ) -> tuple[dict[int, "CycleBranch"], dict[int, str], dict[int, int], int]:
+    """The families of one branch's Hopf points, in order, the failures, and how many were
+    computed (not read back finished); a Hopf point where an earlier family ended (its
+    amplitude back to zero there) starts none, since it would retrace the same orbits: it is
+    returned in `shared` (Hopf point -> the family that ends there)."""
+    hopf = source.hopf_points
+    span = float(np.ptp(source.branch.p)) or 1.0
+    families: dict[int, "CycleBranch"] = {}
+    failed: dict[int, str] = {}
+    shared: dict[int, int] = {}
+    computed = 0
+    for k in range(1, len(hopf) + 1):
+        if k in shared:
+            continue
+        computed += not (resume and cycles.family_file(folder, k).exists())
+        run = cycles.run_cycles(cycles.families(source, [k], folder, options), resume=resume,
+                                parallel=parallel, progress=progress)
+        failed.update(run.failed)
+        if k not in run.families:
+            continue
+        families[k] = run.families[k]
+        for sp in run.families[k].special[1:]:  # the first is the Hopf point it starts from
+            shared.update({j: k for j in range(k + 1, len(hopf) + 1)
+                           if sp.label == "HB" and abs(sp.p - hopf[j - 1].p) <= SAME_HOPF * span})
+    return families, failed, shared, computed
+
+
+def cycles_table(families: Mapping[int, "CycleBranch"], state: str, units: Mapping[str, str],
+                 shared: Mapping[int, int] = {}) -> str:
+    """A Markdown table of each family at a few of its orbits: the parameter, the amplitude
+    of `state` (half of max - min; degrees for radians), the frequency 1 / period and the
+    stability; under it, how each family ended."""
+    label, scale = axis(units, state)
+    lines = []
+    for k, family in sorted(families.items()):
+        if state not in family.state_names or not family.points:
+            continue
+        if not lines:
+            lines = [f"| HB | {family.parameter} | amplitude of {label} | f (Hz) | stable |",
+                     "|---|---|---|---|---|"]
+        i = family.state_names.index(state)
+        rows = np.unique(np.linspace(0, len(family.points) - 1, TABLE_ROWS).round().astype(int))
+        for r in rows:
+            pt = family.points[r]
+            lines.append(f"| {k} | {pt.p:.4g} | {pt.amplitude[i] * scale:.4g} | "
+                         f"{1.0 / pt.period:.4g} | {'yes' if pt.stable else 'no'} |")
+    ended = [f"- {cycles.describe(k, f)}" for k, f in sorted(families.items())]
+    ended += [f"- HB {j}: the family of HB {k} ends there (the same orbits)"
+              for j, k in sorted(shared.items())]
+    return "\n".join(lines + [""] + ended) if lines else "\n".join(ended)
