@@ -5,6 +5,12 @@ Both kinds share the schema: "parameters", "points" with "params", "x", "omega",
 "first_lyapunov" and "label" (omega and l1 are null on fold curves), and beside them
 "curve" ("HB" or "LP", the kind of point continued), "fixed", "state_names" and
 "diagnostics". Fold-curve points also carry "fold_coefficient".
+
+Hopf curves label TP a turning point of the curve in its second parameter: there a2 is
+extreme along the curve (da2/ds = 0), e.g. the nose of a stability boundary in (speed,
+load), the lightest load at which it exists. Neither MatCont nor AUTO has a label for it;
+`Curve.turning_points` says whether each is a minimum or a maximum. Documents without TP
+points read as before (the label is one more value of "label").
 """
 from __future__ import annotations
 
@@ -16,12 +22,13 @@ import numpy as np
 from .documents import check_schema, opt_float
 
 CURVE_SCHEMA = "fmubif.curve/1"
+TURNING_POINT = "TP"  # the label of an extreme of the second parameter along a curve
 
 
 @dataclass
 class HopfCurvePoint:
     """A Hopf point: both free parameters, state, frequency, l1, label (EP, GH, ZH, HH,
-    BT, UZ, MX)."""
+    BT, TP, UZ, MX)."""
 
     params: dict[str, float]
     x: np.ndarray
@@ -63,6 +70,13 @@ class Curve:
 
     def special_of(self, label: str) -> list:
         return [pt for pt in self.points if pt.label == label]
+
+    def turning_points(self) -> list[tuple[Any, str]]:
+        """Each TP point with "min" or "max": the second parameter's extreme there, judged
+        from the points beside it (a TP is located between two points of the curve)."""
+        a2 = self.param(self.parameters[1])
+        return [(pt, "min" if a2[k] <= a2[max(k - 1, 0):k + 2].min() else "max")
+                for k, pt in enumerate(self.points) if pt.label == TURNING_POINT]
 
     def to_dict(self) -> dict:
         """The fmubif.curve/1 document."""

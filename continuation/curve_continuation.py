@@ -9,6 +9,18 @@ differences. `CurveContinuation` is the loop: start, steps, bounds, codimension-
 located by Brent's method along a segment and inserted in order, diagnostics. Subclasses
 supply the defining system, the start, the data of a point, its test functions and the
 result's points.
+
+The arclength is measured in a weighted norm |du|_W = |du * weights|: the parameters in
+units of CurveOptions.scales (and a Hopf curve's omega in units of omega_scale), the rest
+as they are. The tangent has |t|_W = 1 and the corrector's extra row is the W-inner
+product with it, so steps, angles and the predictor all follow the weighted geometry;
+with no scales the weights are 1 and the norm is Euclidean.
+
+`turning_test` is the test of a turning point of the curve in its second parameter (TP):
+the a2 component of the tangent, which changes sign where a2 is extreme along the curve
+(the nose of a stability boundary). The curve is regular there (only its projection on a2
+turns), so the pseudo-arclength steps pass it and Brent's method locates the sign change.
+(Fold curves do not use it: at a cusp a2 is extreme too, and CP says more.)
 """
 from __future__ import annotations
 
@@ -20,6 +32,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from . import events as ev
+from .curve import TURNING_POINT
 from .newton import StepFailure, bordered_matrix, factor, solve_bordered
 from .options import CurveOptions
 from .step_control import StepControl
@@ -39,6 +52,14 @@ JV_STEP = np.finfo(float).eps ** 0.2
 FAILURES = (EvaluationError, StepFailure, np.linalg.LinAlgError)
 # A test function of a codimension-2 point: its value at the point pt at arclength s.
 Test = Callable[[float, Any], Optional[float]]
+
+
+def unknown_weights(size: int, scales: Optional[tuple[float, float]]) -> Array:
+    """Weights of the arclength norm of u = (..., a1, a2): 1, and 1 / scales for a1, a2."""
+    weights = np.ones(size)
+    if scales is not None:
+        weights[-2:] = 1.0 / np.asarray(scales, dtype=float)
+    return weights
 
 
 class CurveSystem:
@@ -101,14 +122,15 @@ class CurveState:
 
     u: Array
     H_u: Array
-    t: Array          # unit tangent along the direction of continuation
-    lu: tuple         # LU factors of [[H_u], [t^T]]: the chord matrix of the next step
+    t: Array          # tangent along the direction of continuation, |t|_W = 1
+    lu: tuple         # LU factors of [[H_u], [row(t)^T]]: the chord matrix of the next step
 
 
 class CurveContinuation:
     """The continuation loop; see the module docstring for what subclasses supply:
-    `dsys` (H, H_u), `curve` (a Curve), `_start`, `_state`, `_tests`, `_append`, and
-    optionally `_accept`, `_end`, `_failure_hint`."""
+    `dsys` (H, H_u), `curve` (a Curve), `weights` (of the arclength norm, from
+    unknown_weights), `_start`, `_state`, `_tests`, `_append`, and optionally `_accept`,
+    `_end`, `_failure_hint`."""
 
     # the message of a curve whose end point (_end) was detected but not located
     end_failure = "the end point of the curve was not located"
@@ -136,6 +158,7 @@ class CurveContinuation:
         self.warnings: list[str] = []
         self.dsys: Any = None
         self.curve: Any = None
+        self.weights: Array = np.ones(0)
 
     # --- what subclasses supply ---------------------------------------------------------
     def _start(self) -> CurveState:
@@ -179,8 +202,9 @@ class CurveContinuation:
                 return self._finish(clock, True, f"point budget of {budget} reached")
             try:
                 ds = steps.ds
-                u, iterations, refreshed = self._newton(cur.u + ds * cur.t, cur.t,
-                                                        float(cur.t @ cur.u) + ds, cur.lu)
+                row = self._row(cur.t)
+                u, iterations, refreshed = self._newton(cur.u + ds * cur.t, row,
+                                                        float(row @ cur.u) + ds, cur.lu)
                 new = self._point(u, cur.t)
             except FAILURES as exc:
                 if not steps.retry_after_failure():
@@ -189,7 +213,7 @@ class CurveContinuation:
                                         f"corrector failed at the minimum step {steps.ds:.3g}: {exc}"
                                         + self._failure_hint())
                 continue
-            angle = float(np.arccos(np.clip(cur.t @ new.t, -1.0, 1.0)))
+            angle = float(np.arccos(np.clip(self._row(cur.t) @ new.t, -1.0, 1.0)))
             if steps.too_sharp(angle):
                 continue
             try:
@@ -199,7 +223,7 @@ class CurveContinuation:
                 return self._finish(clock, False, f"{self.end_failure}: {exc}")
             if end is not None:
                 pt, label, message = end
-                self._specials(cur, pt, float(cur.t @ (pt.u - cur.u)))
+                self._specials(cur, pt, float(self._row(cur.t) @ (pt.u - cur.u)))
                 self._append(pt, label)
                 return self._finish(clock, True, message)
             crossed = self._crossed_bound(cur, new)
@@ -210,7 +234,7 @@ class CurveContinuation:
                 except FAILURES as exc:
                     self.curve.points[-1].label = "MX"
                     return self._finish(clock, False, f"no point on the bound {bound}: {exc}")
-                self._specials(cur, new, float(cur.t @ (new.u - cur.u)))
+                self._specials(cur, new, float(self._row(cur.t) @ (new.u - cur.u)))
                 self._append(new, "UZ")
                 return self._finish(clock, True, f"reached the bound {self.names[k]} = {bound}")
             self._specials(cur, new, steps.ds)
@@ -232,8 +256,22 @@ class CurveContinuation:
 
     def _point(self, u: Array, t_ref: Array, H_u: Optional[Array] = None) -> CurveState:
         H_u = self.dsys.H_u(u) if H_u is None else H_u
-        t = ev.tangent(H_u, t_ref)
-        return self._state(u, H_u, t, factor(bordered_matrix(H_u, t)))
+        return self._state(u, H_u, *self._chord(H_u, t_ref))
+
+    def _row(self, t: Array) -> Array:
+        """The W-inner product with t as a row: row(t) . du is du's arclength along t."""
+        return t * self.weights ** 2
+
+    def _tangent(self, H_u: Array, t_ref: Array) -> Array:
+        """The null vector t of H_u with |t|_W = 1, oriented like t_ref in the W-product."""
+        t = ev.tangent(H_u, self._row(t_ref))
+        return t / np.linalg.norm(t * self.weights)
+
+    def _chord(self, H_u: Array, t_ref: Array) -> tuple[Array, tuple]:
+        """The tangent at a point of Jacobian H_u and the factored chord matrix of the
+        step from it."""
+        t = self._tangent(H_u, t_ref)
+        return t, factor(bordered_matrix(H_u, self._row(t)))
 
     def _crossed_bound(self, cur: CurveState, new: CurveState) -> Optional[tuple[int, float]]:
         """The bound the segment leaves through first, as (parameter 0 or 1, value)."""
@@ -271,6 +309,14 @@ class CurveContinuation:
         for s, label in sorted(found):
             self._append(at(s), label)
 
+    def turning_test(self, a: CurveState, b: CurveState) -> list[tuple[str, Test]]:
+        """(TP, test) if the a2 component of the tangent changes sign from a to b (a2 is
+        extreme between them). The points along the segment carry a's tangent, so the
+        test takes each one's own."""
+        if (a.t[-1] < 0) == (b.t[-1] < 0):
+            return []
+        return [(TURNING_POINT, lambda s, pt: float(self._tangent(pt.H_u, a.t)[-1]))]
+
     def _segment(self, a: CurveState, b: CurveState, s_end: float
                  ) -> Callable[[float], CurveState]:
         """s -> the point of the curve at arclength s from a towards b (cached)."""
@@ -278,22 +324,23 @@ class CurveContinuation:
 
         def at(s: float) -> CurveState:
             if s not in cache:
-                u, _, _ = self._newton(a.u + (s / s_end) * (b.u - a.u), a.t,
-                                       float(a.t @ a.u) + s, a.lu)
+                row = self._row(a.t)
+                u, _, _ = self._newton(a.u + (s / s_end) * (b.u - a.u), row,
+                                       float(row @ a.u) + s, a.lu)
                 cache[s] = self._state(u, self.dsys.H_u(u), a.t, a.lu)
             return cache[s]
         return at
 
-    @staticmethod
-    def _root(at: Callable[[float], CurveState], test: Test, a: CurveState,
+    def _root(self, at: Callable[[float], CurveState], test: Test, a: CurveState,
               s_end: float) -> float:
-        """Brent's method on test(s, at(s)) over [0, s_end]."""
+        """Brent's method on test(s, at(s)) over [0, s_end] (s in the W-norm)."""
         def psi(s: float) -> float:
             value = test(s, at(s))
             if value is None:
                 raise StepFailure("test function undefined")
             return value
-        return brentq(psi, 0.0, s_end, xtol=1e-12 * max(1.0, np.linalg.norm(a.u, np.inf)),
+        scale = max(1.0, np.linalg.norm(a.u * self.weights, np.inf))
+        return brentq(psi, 0.0, s_end, xtol=1e-12 * scale,
                       rtol=4 * np.finfo(float).eps, maxiter=200)
 
     def _finish(self, clock: float, success: bool, message: str) -> Any:

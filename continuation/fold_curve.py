@@ -29,8 +29,8 @@ import scipy.linalg as sla
 from . import events as ev
 from .branch import Branch, SpecialPoint
 from .curve import FoldCurve, FoldCurvePoint
-from .curve_continuation import CurveContinuation, CurveState, CurveSystem, Test, crossing_test
-from .newton import bordered_matrix, factor
+from .curve_continuation import (CurveContinuation, CurveState, CurveSystem, Test,
+                                 crossing_test, unknown_weights)
 from .normal_form import _Derivatives
 from .options import FoldCurveOptions
 from .system import EvaluationError, ExtendedSystem, System
@@ -103,6 +103,7 @@ class _FoldContinuation(CurveContinuation):
         super().__init__(system, x0, p0, options, progress)
         self.dsys = FoldSystem(self.ext, self.i1, self.i2)
         self.curve = FoldCurve(list(self.names), self.fixed, list(system.state_names))
+        self.weights = unknown_weights(2 * self.n + 2, options.scales)
         self.w_ref = np.zeros(self.n)  # orients w: that of the last accepted point
 
     def _start(self) -> _Point:
@@ -157,8 +158,8 @@ class _FoldContinuation(CurveContinuation):
         self.w_ref = pt.w
         H_u = pt.H_u.copy()
         H_u[2 * n, n:2 * n] = self.dsys.v0
-        t = ev.tangent(H_u, pt.t)
-        return replace(pt, H_u=H_u, t=t, lu=factor(bordered_matrix(H_u, t)))
+        t, lu = self._chord(H_u, pt.t)
+        return replace(pt, H_u=H_u, t=t, lu=lu)
 
     def _tests(self, a: _Point, b: _Point, s_end: float) -> list[tuple[str, Test]]:
         tests: list[tuple[str, Test]] = []

@@ -15,8 +15,14 @@ continuation loop shared with fold curves). At every point the first Lyapunov
 coefficient is computed (normal_form.py) and the eigenvalues of f_x; between points, sign changes of l1
 (generalised Hopf, GH), of det f_x (zero-Hopf, ZH) and of the real part of another complex
 pair (double Hopf, HH) are located by Brent's method along the segment and inserted in the
-points. The curve ends where omega passes zero, at a Bogdanov-Takens point (BT), located
-the same way (beyond it the real system would retrace the curve with -omega).
+points, and so are the turning points in a2 (TP, the nose of a stability boundary; see
+curve_continuation.py). The curve ends where omega passes zero, at a Bogdanov-Takens
+point (BT), located the same way (beyond it the real system would retrace the curve with
+-omega).
+
+The arclength weighs the parameters by HopfCurveOptions.scales and omega by omega_scale:
+along a stability boundary omega may change by tens of rad/s while the parameters change
+by a fraction of their ranges, and an unweighted step would be spent on omega alone.
 """
 from __future__ import annotations
 
@@ -29,8 +35,8 @@ import scipy.linalg as sla
 from . import events as ev
 from .branch import Branch, SpecialPoint
 from .curve import HopfCurve, HopfCurvePoint
-from .curve_continuation import CurveContinuation, CurveState, CurveSystem, Test, crossing_test
-from .newton import bordered_matrix, factor
+from .curve_continuation import (CurveContinuation, CurveState, CurveSystem, Test,
+                                 crossing_test, unknown_weights)
 from .normal_form import first_lyapunov, hopf_eigenvectors
 from .options import HopfCurveOptions
 from .system import EvaluationError, ExtendedSystem, System
@@ -118,6 +124,9 @@ class _HopfContinuation(CurveContinuation):
         self.omega0 = float(omega0)
         self.dsys = HopfSystem(self.ext, self.i1, self.i2)
         self.curve = HopfCurve(list(self.names), self.fixed, list(system.state_names))
+        self.weights = unknown_weights(3 * self.n + 3, options.scales)
+        if options.omega_scale is not None:
+            self.weights[3 * self.n] = 1.0 / options.omega_scale
 
     def _failure_hint(self) -> str:
         """A curve that fails with its frequency near zero has (almost surely) run into a
@@ -163,8 +172,8 @@ class _HopfContinuation(CurveContinuation):
         self.dsys.w = v / np.vdot(v, v).real
         H_u = pt.H_u.copy()
         H_u[3 * n:] = self.dsys.normalisation_rows()
-        t = ev.tangent(H_u, pt.t)
-        return replace(pt, H_u=H_u, t=t, lu=factor(bordered_matrix(H_u, t)))
+        t, lu = self._chord(H_u, pt.t)
+        return replace(pt, H_u=H_u, t=t, lu=lu)
 
     def _l1(self, u: Array, H_u: Array) -> Optional[float]:
         x, _, _, om, a = self.dsys.split(u)
@@ -183,7 +192,8 @@ class _HopfContinuation(CurveContinuation):
         ZH  a real eigenvalue crosses zero (det f_x changes sign; the pair +-i omega
             contributes omega^2 > 0);
         HH  a second complex pair crosses the imaginary axis (its real part, followed
-            from a to b as for HB on equilibria)."""
+            from a to b as for HB on equilibria);
+        TP  a2 is extreme (turning_test)."""
         tests: list[tuple[str, Test]] = []
         if self.opts.detect_gh and a.l1 is not None and b.l1 is not None \
                 and (a.l1 < 0) != (b.l1 < 0):
@@ -193,6 +203,8 @@ class _HopfContinuation(CurveContinuation):
         if self.opts.detect_hh:
             tests += [("HH", crossing_test(lam_a, lam_b, s_end))
                       for lam_a, lam_b in ev.hopf_crossings(a.others, b.others)]
+        if self.opts.detect_tp:
+            tests += self.turning_test(a, b)
         return tests
 
     def _end(self, a: _Point, b: _Point, s_end: float) -> Optional[tuple[_Point, str, str]]:

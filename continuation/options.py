@@ -14,6 +14,10 @@ from dataclasses import dataclass
 from typing import Optional
 
 
+def _positive(values: tuple[float, ...]) -> bool:
+    return all(math.isfinite(v) and v > 0 for v in values)
+
+
 def _check_direction(direction: int) -> None:
     if direction not in (1, -1):
         raise ValueError(f"direction must be +1 or -1, got {direction}")
@@ -111,9 +115,13 @@ class CurveOptions:
     p_min, p_max   bounds of the two parameters; the curve ends exactly on one (UZ).
     direction      +1 to start towards increasing second parameter, -1 decreasing.
     steps          steps (default CURVE_STEPS) in the Euclidean norm of the defining
-                   system's unknowns, tested as on equilibria.
+                   system's unknowns, weighted by `scales`, tested as on equilibria.
     normal_form_step   finite-difference step, relative to max(1, |x|_inf), of the second
                    (and third) derivatives in the normal-form coefficients.
+    scales         the step's norm (and the angle between tangents) measures the two
+                   parameters in units of these, e.g. the sides of the box: parameters of
+                   different units (m/s and N) then step alike, and a turn in either is
+                   resolved. None: in their own units.
     """
 
     parameters: tuple[str | int, str | int] = (0, 1)
@@ -122,6 +130,7 @@ class CurveOptions:
     direction: int = 1
     steps: Steps = CURVE_STEPS
     normal_form_step: float = 1e-2
+    scales: Optional[tuple[float, float]] = None
 
     def __post_init__(self) -> None:
         if len(self.parameters) != 2 or self.parameters[0] == self.parameters[1]:
@@ -129,19 +138,34 @@ class CurveOptions:
         if not all(lo < hi for lo, hi in zip(self.p_min, self.p_max)):
             raise ValueError(f"need p_min < p_max, got {self.p_min}, {self.p_max}")
         _check_direction(self.direction)
+        if self.scales is not None and not (len(self.scales) == 2 and _positive(self.scales)):
+            raise ValueError(f"scales must be two positive finite numbers, got {self.scales}")
 
 
 @dataclass(frozen=True)
 class HopfCurveOptions(CurveOptions):
     """How to continue a Hopf point in two parameters (fields of CurveOptions, and)
 
+    omega_scale    the step's norm measures the frequency in units of this (e.g. that of
+                   the start point): along a gear's curve omega moves by tens of rad/s
+                   while the parameters move by a fraction of their ranges, and in rad/s
+                   it would take up all of the step. None: in rad/s.
     detect_gh, detect_zh, detect_hh   locate generalised Hopf (l1 = 0), zero-Hopf (a real
                    eigenvalue at 0) and double Hopf (a second pair on the axis) points.
+    detect_tp      locate the turning points of the curve in its second parameter (TP: the
+                   extremes of a2 along the curve, e.g. the nose of a stability boundary).
     """
 
+    omega_scale: Optional[float] = None
     detect_gh: bool = True
     detect_zh: bool = True
     detect_hh: bool = True
+    detect_tp: bool = True
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.omega_scale is not None and not _positive((self.omega_scale,)):
+            raise ValueError(f"omega_scale must be positive and finite, got {self.omega_scale}")
 
 
 @dataclass(frozen=True)

@@ -2,9 +2,10 @@
 the sweep found is continued as a curve in (primary parameter, sweep parameter), unless a
 curve computed before already passes through it.
 
-The continuation works in parameters measured in units of their ranges: the gear's speed
-(m/s) and load (N) differ by four orders of magnitude, and an arclength in raw units would
-step in the load alone.
+The arclength measures the parameters in units of their ranges and the frequency in units
+of the start point's: the gear's speed (m/s) and load (N) differ by four orders of
+magnitude, and its frequency moves by tens of rad/s along a curve, so an arclength in raw
+units would step in the load or the frequency alone (hundreds of points short of the nose).
 """
 from __future__ import annotations
 
@@ -15,36 +16,18 @@ from typing import Any, Sequence
 import numpy as np
 
 from continuation import HopfCurve, HopfCurveOptions, Steps, continue_hopf
+from continuation.curve import TURNING_POINT
 
 from .analysis import BranchRequest, SweepRun
 from .fmi.isolation import open_system
 from .results import save_figure, write_json_atomic
 
 
-class ScaledParameters:
-    """`system` with its parameters given as p / scale (a System itself)."""
-
-    def __init__(self, system: Any, scale: np.ndarray) -> None:
-        self.system, self.scale = system, np.asarray(scale, dtype=float)
-        self.n = system.n
-        self.state_names = system.state_names
-        self.parameter_names = system.parameter_names
-        self.nominals = system.nominals
-
-    def f(self, x: np.ndarray, q: np.ndarray) -> np.ndarray:
-        return self.system.f(x, q * self.scale)
-
-    def jac_x(self, x: np.ndarray, q: np.ndarray) -> np.ndarray:
-        return self.system.jac_x(x, q * self.scale)
-
-    def jac_p(self, x: np.ndarray, q: np.ndarray) -> np.ndarray:
-        return self.system.jac_p(x, q * self.scale) * self.scale
-
-
 @dataclass(frozen=True)
 class CurveRequest:
     """Bounds of the two parameters; a Hopf point within `covered` (in units of the ranges) of
-    an earlier curve is not continued again."""
+    an earlier curve is not continued again; steps in units of the ranges (and omega in
+    units of the start point's)."""
 
     bounds: tuple[tuple[float, float], tuple[float, float]]
     covered: float = 1e-3
@@ -53,25 +36,28 @@ class CurveRequest:
     max_points: int = 400
 
 
-def _joined(backward: HopfCurve, forward: HopfCurve, scale: dict[str, float]) -> HopfCurve:
-    """One curve in the FMU's units from the two halves continued away from the same start
-    point (the halves' messages speak of scaled parameters, so the ends are restated)."""
+def _at(pt: Any) -> str:
+    return ", ".join(f"{k} = {v:.6g}" for k, v in pt.params.items())
+
+
+def _joined(backward: HopfCurve, forward: HopfCurve) -> HopfCurve:
+    """One curve from the two halves continued away from the same start point; its message
+    names its ends and its turning points in the second parameter (the nose)."""
     start = np.array(list(forward.points[0].params.values()))
     # a half that left the box at once ended on its start point: keep that point once
     points = [pt for pt in reversed(backward.points[1:] if backward.points else [])
               if not np.allclose(list(pt.params.values()), start, rtol=1e-9, atol=0)] + forward.points
-    for pt in points:
-        pt.params = {k: v * scale[k] for k, v in pt.params.items()}
-
-    def end(pt) -> str:
-        return f"{pt.label or 'end'} at " + ", ".join(f"{k} = {v:.6g}" for k, v in pt.params.items())
-
     ok = backward.success and forward.success
-    message = f"from {end(points[0])} to {end(points[-1])}"
+    curve = HopfCurve(forward.parameters, forward.fixed, forward.state_names, points, ok, "",
+                      {"halves": [backward.diagnostics, forward.diagnostics]})
+    first, last = points[0], points[-1]
+    message = f"from {first.label or 'end'} at {_at(first)} to {last.label or 'end'} at {_at(last)}"
+    for pt, kind in curve.turning_points():
+        message += f"; {TURNING_POINT} ({kind} {curve.parameters[1]}) at {_at(pt)}"
     if not ok:
         message += "; " + "; ".join(h.message for h in (backward, forward) if not h.success)
-    return HopfCurve(forward.parameters, forward.fixed, forward.state_names, points, ok, message,
-                     {"halves": [backward.diagnostics, forward.diagnostics]})
+    curve.message = message
+    return curve
 
 
 def _distance(curve: HopfCurve, p: np.ndarray, names: Sequence[str], span: np.ndarray) -> float:
@@ -83,6 +69,15 @@ def _distance(curve: HopfCurve, p: np.ndarray, names: Sequence[str], span: np.nd
     a, b = pts[:-1], pts[1:]
     t = np.clip(np.einsum("ij,ij->i", q - a, b - a) / np.maximum(np.einsum("ij,ij->i", b - a, b - a), 1e-300), 0, 1)
     return float(np.min(np.linalg.norm(a + t[:, None] * (b - a) - q, axis=1)))
+
+
+def _options(names: tuple[str, str], curves: CurveRequest, direction: int, steps: Steps,
+             omega: float) -> HopfCurveOptions:
+    """Steps in units of the ranges, and of the start point's frequency for omega."""
+    (lo1, hi1), (lo2, hi2) = curves.bounds
+    return HopfCurveOptions(parameters=names, p_min=(lo1, lo2), p_max=(hi1, hi2),
+                            direction=direction, steps=steps, scales=(hi1 - lo1, hi2 - lo2),
+                            omega_scale=abs(omega))
 
 
 def hopf_curves(request: BranchRequest, sweep: SweepRun,
@@ -102,24 +97,19 @@ def hopf_curves(request: BranchRequest, sweep: SweepRun,
             values = {**request.values, sweep.across: level, sweep.parameter: hopf.p}
             with open_system(request.fmu, list(names), values, isolate=request.isolate,
                              options=request.isolation) as system:
-                scaled = ScaledParameters(system, span)
                 # the eigenvector rows are of the size of |J|: hold them to round-off of that
-                scale = float(np.linalg.norm(scaled.jac_x(np.asarray(hopf.x), p / span), np.inf))
+                scale = float(np.linalg.norm(system.jac_x(np.asarray(hopf.x), p), np.inf))
                 steps = Steps(ds=curves.ds, ds_max=curves.ds_max, max_points=curves.max_points,
                               residual_tol=max(Steps.residual_tol, 1e-12 * scale))
-                halves = []
-                for direction in (-1, 1):
-                    options = HopfCurveOptions(
-                        parameters=names, p_min=tuple(lo / s for (lo, _), s in zip(curves.bounds, span)),
-                        p_max=tuple(hi / s for (_, hi), s in zip(curves.bounds, span)),
-                        direction=direction, steps=steps)
-                    halves.append(continue_hopf(scaled, np.asarray(hopf.x), p / span, float(hopf.omega), options))
+                halves = [continue_hopf(system, np.asarray(hopf.x), p, float(hopf.omega),
+                                        _options(names, curves, direction, steps, hopf.omega))
+                          for direction in (-1, 1)]
             if not any(h.points for h in halves):
                 failed.append({sweep.parameter: hopf.p, sweep.across: level,
                                "error": "; ".join(h.message for h in halves)})
                 continue
             backward, forward = halves if halves[1].points else halves[::-1]
-            curve = _joined(backward, forward, dict(zip(names, span)))
+            curve = _joined(backward, forward)
             curve.fixed = {k: v for k, v in request.values.items() if k not in names}
             found.append(curve)
     return found, failed
@@ -135,7 +125,7 @@ def curve_figure(sweep_doc: dict, curves: Sequence[HopfCurve]) -> Any:
         ax.plot(curve.param(sweep_doc["parameter"]), curve.param(sweep_doc["across"]),
                 color="tab:blue", linewidth=1.2, label="Hopf curves" if k == 0 else None)
         for pt in curve.points:
-            if pt.label in ("GH", "BT", "ZH", "HH"):
+            if pt.label in ("GH", "BT", "ZH", "HH", TURNING_POINT):
                 ax.annotate(pt.label, (pt.params[sweep_doc["parameter"]], pt.params[sweep_doc["across"]]),
                             fontsize=8, color="tab:blue")
     if curves:
