@@ -17,7 +17,7 @@ if TYPE_CHECKING:
 _MARKERS = {"HB": ("s", "tab:red"), "LP": ("^", "tab:green"), "BP": ("D", "tab:purple"),
             "EP": ("o", "k"), "UZ": ("o", "0.4"), "MX": ("x", "tab:orange"),
             "GH": ("*", "tab:brown"), "ZH": ("P", "tab:cyan"), "HH": ("X", "tab:pink"),
-            "BT": ("v", "tab:olive"), "CP": ("<", "tab:gray")}
+            "BT": ("v", "tab:olive"), "CP": ("<", "tab:gray"), "TP": (">", "tab:blue")}
 _CYCLE_MARKERS = {"HB": ("s", "tab:red"), "LPC": ("^", "tab:green"), "PD": ("D", "tab:purple"),
                   "NS": ("*", "tab:brown"), "EP": ("o", "k"), "UZ": ("o", "0.4"),
                   "MX": ("x", "tab:orange")}
