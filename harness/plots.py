@@ -259,6 +259,50 @@ def boundary_figure(sweep: Doc, verify: Optional[Doc] = None) -> Any:
     return ax.figure
 
 
+def curve_boundary_figure(sweep: Doc, curves: Sequence[Doc], verify: Optional[Doc] = None) -> Any:
+    """The stability boundary from the two-parameter Hopf curves (fmubif.curve/1 documents):
+    the region they enclose in the sweep's box shaded (`harness.hopf_region`), the curves
+    with their labelled points (TP: the nose), the sweep's Hopf points and the verdicts."""
+    from .hopf_region import unstable_mask
+
+    parameter, across = sweep["parameter"], sweep["across"]
+    branches = _branches(sweep)
+    box = (_extent([pt["p"] for b in branches for pt in b["points"]]),
+           _extent([_level(b, across) for b in branches]))
+    lines = [np.array([[pt["params"][parameter], pt["params"][across]] for pt in c["points"]])
+             for c in curves]
+    unstable = np.array([(0.5 * (lo + hi), _level(b, across))
+                         for b in branches for lo, hi in unstable_intervals(b)]).reshape(-1, 2)
+    X, Y = np.meshgrid(np.linspace(*box[0], 400), np.linspace(*box[1], 400))
+    mask = unstable_mask(lines, box, unstable, X, Y)
+    ax = _figure((7, 4.5)).add_subplot()
+    if mask is not None:
+        ax.contourf(X, Y, mask.astype(float), levels=[0.5, 1.5], colors=["tab:red"], alpha=0.18)
+    for k, (curve, line) in enumerate(zip(curves, lines)):
+        ax.plot(line[:, 0], line[:, 1], color="k", linewidth=1.5,
+                label="Hopf curves" if k == 0 else None)
+        for pt in curve["points"]:
+            if pt.get("label") in ("GH", "BT", "ZH", "HH", "TP"):
+                at = (pt["params"][parameter], pt["params"][across])
+                ax.plot(*at, "k>" if pt["label"] == "TP" else "k*", markersize=6)
+                ax.annotate(pt["label"], at, textcoords="offset points", xytext=(4, 4), fontsize=8)
+    _mark_hopf(ax, sweep)
+    if verify is not None:
+        _mark_verdicts(ax, verify, parameter, across)
+    for (lo, hi), set_lim in zip(box, (ax.set_xlim, ax.set_ylim)):
+        pad = 0.03 * (hi - lo or 1.0)  # room for the verdict letters at the edges
+        set_lim(lo - pad, hi + pad)
+    _label_axes(ax, sweep, parameter, across)
+    runs = f"; {len(verify['runs'])} time-domain runs: s stable, u unstable, m marginal" if verify else ""
+    ax.set_title(f"Hopf curves, the unstable region they enclose shaded{runs}", fontsize=10)
+    ax.grid(True, alpha=0.3)
+    return ax.figure
+
+
+def _extent(values: Sequence[float]) -> tuple[float, float]:
+    return float(min(values)), float(max(values))
+
+
 def _label_axes(ax: Any, doc: Doc, x: str, y: str) -> None:
     """Axis labels of the parameters x and y with their units (drawn as stored: parameters
     in their own units)."""
@@ -332,7 +376,11 @@ def figures(folder: Path) -> dict[str, Any]:
     if sweep is not None:
         out["sweep"] = sweep_figure(sweep)
         on_plane = verify is not None and {sweep["parameter"], sweep["across"]} <= set(verify["axes"])
-        out["boundary"] = boundary_figure(sweep, verify if on_plane else None)
+        curves = [json.loads(f.read_text(encoding="utf-8"))
+                  for f in sorted(folder.glob("hopf_curve_*.json"),
+                                  key=lambda f: int(f.stem.rpartition("_")[2]))]
+        out["boundary"] = (curve_boundary_figure(sweep, curves, verify if on_plane else None)
+                           if curves else boundary_figure(sweep, verify if on_plane else None))
         levels = _families_by_level(folder / CYCLES_FOLDER, sweep["across"])
         if levels and branch is not None and branch.get("plot_state", "norm") != "norm":
             out["amplitude_map"] = amplitude_map_figure(sweep, levels, branch["plot_state"],

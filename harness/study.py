@@ -59,6 +59,7 @@ class StudyPlan:
     plot_state: str = "norm"
     settle: SettleOptions = SettleOptions()  # where each branch starts (the sweep's too)
     verify: VerifyOptions = VerifyOptions()
+    hopf_curves: bool = True  # the sweep's Hopf points continued in two parameters (Fig. 7b)
     cycles: str = "branch"  # limit cycles of: "none", "branch" (the one branch), "all"
     cycle_options: FamilyOptions = FamilyOptions()
 
@@ -160,6 +161,8 @@ def run_study(out: Path, model: str = DEFAULT_MODEL, progress: bool = True,
                       overwrite=overwrite, parallel=parallel, resume=resume)
     write_sweep(sweep, out, overwrite=final)
     t_sweep = time.perf_counter()
+    curves, no_curve = _curves_phase(plan, request, sweep, out, final)
+    t_curves = time.perf_counter()
     found = run_study_cycles(plan.cycles, out, fmu, plan.across, plan.cycle_options, parallel,
                              resume, progress)
     if found.count:
@@ -178,7 +181,9 @@ def run_study(out: Path, model: str = DEFAULT_MODEL, progress: bool = True,
         Phase(f"sweep of {len(sweep.runs)} branches", t_sweep - t1,
               sum(r.seconds.get("total", 0.0) for r in sweep.runs), _sum_calls([r.calls for r in sweep.runs]),
               len(sweep.runs) + len(sweep.failed) - len(sweep.resumed), len(sweep.resumed)),
-        Phase(f"limit cycles ({_families(found.count)})", t2 - t_sweep,
+        Phase(f"Hopf curves ({len(curves)})", t_curves - t_sweep, t_curves - t_sweep, {},
+              int(plan.hopf_curves), 0),
+        Phase(f"limit cycles ({_families(found.count)})", t2 - t_curves,
               sum(f.diagnostics.get("seconds", 0.0) for f in found.families()),
               {}, found.computed, found.count - found.computed),
         Phase(f"time-domain grid of {len(grid.runs)} runs", t3 - t2,
@@ -187,8 +192,46 @@ def run_study(out: Path, model: str = DEFAULT_MODEL, progress: bool = True,
     ]
     sweep_doc = json.loads((out / "sweep.json").read_text(encoding="utf-8"))
     comparisons = compare(verify_document(grid), sweep_doc) if sweep.runs else []
-    report = _report(plan, fmu, branch_run, sweep, found, grid, comparisons, phases, parallel)
+    report = _report(plan, fmu, branch_run, sweep, (curves, no_curve), found, grid, comparisons,
+                     phases, parallel)
     return write_text_atomic(out / "report.md", report, overwrite=final)
+
+
+def _curves_phase(plan: StudyPlan, request: BranchRequest, sweep, out: Path, final: bool
+                  ) -> tuple[list, list[dict]]:
+    """The sweep's Hopf points continued as curves in (parameter, across) within the plan's
+    box, written as hopf_curve_<k>.json (Fig. 7b is drawn from them); none unless asked."""
+    if not plan.hopf_curves or not sweep.runs:
+        return [], []
+    from .hopf_curves import CurveRequest, hopf_curves, write_hopf_curves
+
+    lo, hi, _ = plan.sweep
+    bounds = ((min(plan.start, plan.stop), max(plan.start, plan.stop)), (lo, hi))
+    curves, no_curve = hopf_curves(request, sweep, CurveRequest(bounds=bounds))
+    sweep_doc = json.loads((out / "sweep.json").read_text(encoding="utf-8"))
+    write_hopf_curves(curves, sweep_doc, out, overwrite=final)
+    return curves, no_curve
+
+
+def _curves_section(plan: StudyPlan, curves: Sequence, no_curve: Sequence[dict]) -> list[str]:
+    """The report's Hopf curves: how each runs, and its turning points in the load (TP: the
+    lightest or heaviest load on the curve, the nose of the unstable region)."""
+    if not plan.hopf_curves:
+        return []
+    lines = [f"## Hopf curves in ({plan.parameter}, {plan.across}): {len(curves)}", "",
+             "The true stability boundary: the sweep's Hopf points continued in both parameters; "
+             "the boundary figure shades the region they enclose.", ""]
+    for k, curve in enumerate(curves, 1):
+        lines.append(f"- curve {k}: {len(curve.points)} points, {curve.message}")
+    for k, curve in enumerate(curves, 1):
+        for pt, kind in curve.turning_points():
+            lines.append(f"- **{kind} {plan.across} on curve {k}: {plan.across} = "
+                         f"{pt.params[plan.across]:.6g} at {plan.parameter} = "
+                         f"{pt.params[plan.parameter]:.6g}** (TP; the nose of the region when "
+                         "the unstable side is beyond it)")
+    lines += [f"- no curve from {plan.parameter} = {f[plan.parameter]:g}, {plan.across} = "
+              f"{f[plan.across]:g}: {f['error']}" for f in no_curve]
+    return lines + [""]
 
 
 def _families(count: int) -> str:
@@ -219,8 +262,8 @@ def _cycles_section(plan: StudyPlan, branch_run: BranchRun, found: StudyCycles) 
     return lines + ([""] if found.failed else [])
 
 
-def _report(plan: StudyPlan, fmu: Path, branch_run: BranchRun, sweep, found: StudyCycles, grid,
-            comparisons, phases: Sequence[Phase], parallel: Parallel) -> str:
+def _report(plan: StudyPlan, fmu: Path, branch_run: BranchRun, sweep, curves, found: StudyCycles,
+            grid, comparisons, phases: Sequence[Phase], parallel: Parallel) -> str:
     fixed = ", ".join(f"{k} = {v:g}" for k, v in plan.values.items()) or "model defaults"
     # an FMU rebuilt while the study ran would mix two models' results
     guids = sorted({branch_run.fmu["guid"], *(r.fmu["guid"] for r in sweep.runs),
@@ -257,6 +300,7 @@ def _report(plan: StudyPlan, fmu: Path, branch_run: BranchRun, sweep, found: Stu
         "",
         *[f"- no branch at {plan.across} = {f[plan.across]:g}: {f['error']}" for f in sweep.failed],
         "",
+        *_curves_section(plan, *curves),
         *_cycles_section(plan, branch_run, found),
         f"## Time-domain verification: {len(grid.runs)} runs",
         "",

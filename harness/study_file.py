@@ -35,6 +35,8 @@ TOP = {
     "sweep": "[LO, HI, N]: N values of the sweep parameter from LO to HI",
     "grid": "[[LO, HI, N], [LO, HI, N]]: time-domain runs, primary x sweep parameter",
     "plot_state": "the state drawn against the primary parameter (\"norm\": the norm of x)",
+    "hopf_curves": "continue the sweep's Hopf points as curves in (parameter, across): the "
+                   "true stability boundary, through its nose",
     "cycles": "limit cycles born at the Hopf points of: \"branch\" (the one branch), \"all\" "
               "(every branch of the sweep too) or \"none\"",
 }
@@ -234,6 +236,8 @@ def read_config(path: Path | str) -> tuple[Path, StudyPlan]:
     for key in ("fmu", "parameter", "start", "stop", "across", "sweep", "grid"):
         if key not in doc:
             raise _fail(path, key, f"missing (a study file needs {', '.join(known[:8])})")
+    if not isinstance(doc.get("hopf_curves", True), bool):
+        raise _fail(path, "hopf_curves", f"expected true or false, got {doc['hopf_curves']!r}")
     for key in ("fmu", "model", "parameter", "across", "plot_state", "cycles"):
         if key in doc and not isinstance(doc[key], str):
             raise _fail(path, key, f"expected a string, got {doc[key]!r}")
@@ -255,6 +259,7 @@ def read_config(path: Path | str) -> tuple[Path, StudyPlan]:
         plot_state=doc.get("plot_state", "norm"),
         settle=_options(path, doc.get("settle", {}), SettleOptions(), "settle"),
         verify=_options(path, doc.get("verify", {}), VerifyOptions(), "verify"),
+        hopf_curves=doc.get("hopf_curves", StudyPlan.hopf_curves),
         cycles=_choice(path, "cycles", doc.get("cycles", StudyPlan.cycles), CYCLES),
         cycle_options=_options(path, doc.get("cycle_options", {}), FamilyOptions(),
                                "cycle_options"))

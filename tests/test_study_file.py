@@ -150,7 +150,7 @@ def test_study_file_of_the_embedded_gear_reproduces_its_study(tmp_path: Path,
     the built-in plan and from the study file --write-config prints for the same reduction:
     the same boundary, verdicts and growth rates, and the same report but for its timings."""
     reduced = ["--across", "Fz=10000:30000:3", "--grid", "V=5:65:3", "--grid", "Fz=10000:30000:2",
-               "--cycles", "none"]  # the gear's cycles take minutes; TrailingWheel's are tested
+               "--cycles", "none", "--no-hopf-curves"]  # minutes on the gear; tested on TrailingWheel
     builtin, from_file = tmp_path / "builtin", tmp_path / "from_file"
     assert main(["--quiet", "study", "--model", "NoseGear", "--out", str(builtin), "--jobs", "2",
                  *reduced]) == 0

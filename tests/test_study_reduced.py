@@ -150,3 +150,45 @@ def test_report_tabulates_the_cycles_in_degrees(study: Path) -> None:
         np.testing.assert_allclose(float(amplitude), np.degrees(pt["amplitude"]["psi"]),
                                    rtol=5e-4, atol=1e-12)
         np.testing.assert_allclose(float(freq), 1.0 / pt["period"], rtol=5e-4)
+
+
+def test_boundary_is_the_region_the_hopf_curves_enclose(study: Path, trailing_wheel) -> None:
+    """Fig. 7b from the Hopf curves (issue 19): every Hopf point of the sweep lies on a curve
+    (within 1e-3 of the ranges: the polyline between curve points, spaced <= 0.05 of the
+    ranges, deviates from the true curve by its curvature times the spacing squared), and
+    the shaded region is the closed form's unstable set at every grid point farther than
+    2 % of the box from a curve (closer, the 400-point shading grid decides)."""
+    from harness.hopf_region import unstable_mask
+
+    sweep = _read(study / "sweep.json")
+    curves = [_read(f) for f in sorted(study.glob("hopf_curve_*.json"))]
+    assert curves and (study / "boundary.png").exists()
+    box = ((1.0, 80.0), (4.0, 10.0))
+    span = np.array([79.0, 6.0])
+    lines = [np.array([[pt["params"]["V"], pt["params"]["c"]] for pt in c["points"]]) for c in curves]
+    dense = np.vstack([np.linspace(a, b, 50) for line in lines for a, b in zip(line[:-1], line[1:])])
+
+    def distance(q: np.ndarray) -> float:
+        return float(np.min(np.linalg.norm((dense - q) / span, axis=1)))
+
+    for hb in sweep["boundary"]:
+        assert distance(np.array([hb["V"], hb["c"]])) < 1e-3, hb
+    unstable = np.array([[0.5 * (lo + hi), b["fixed"]["c"]] for b in sweep["branches"]
+                         for lo, hi in _unstable_intervals(b)])
+    # inside the box: a point on its edge is on the region's edge too, neither in nor out
+    X, Y = np.meshgrid(np.linspace(1.0, 80.0, 42)[1:-1], np.linspace(4.0, 10.0, 27)[1:-1])
+    mask = unstable_mask(lines, box, unstable, X, Y)
+    assert mask is not None
+    checked = 0
+    for v, c, shaded in zip(X.ravel(), Y.ravel(), mask.ravel()):
+        if distance(np.array([v, c])) > 0.02:
+            rate = max(trailing_wheel.eigenvalues(V=v, c=c).real)
+            assert shaded == (rate > 0), (v, c, rate)
+            checked += 1
+    assert checked > 500
+
+
+def _unstable_intervals(branch: dict) -> list[tuple[float, float]]:
+    from harness.plots import unstable_intervals
+
+    return unstable_intervals(branch)

@@ -33,6 +33,9 @@ def add_study_arguments(parser: argparse.ArgumentParser) -> None:
                         metavar="NAME=LO:HI:N",
                         help="another time-domain grid than the model's: twice, parameter then "
                              "second parameter")
+    parser.add_argument("--hopf-curves", action=argparse.BooleanOptionalAction, default=None,
+                        help="continue the sweep's Hopf points as curves in both parameters and "
+                             "draw the boundary from them (default: the plan's, yes)")
     parser.add_argument("--cycles", choices=CYCLES, default=None,
                         help="limit cycles (the shimmy amplitude) born at the Hopf points of: "
                              "the one branch (drawn above it in branch.png), every branch of the "
@@ -77,7 +80,8 @@ def run_study_command(args: argparse.Namespace) -> int:
         plan = PLANS[args.model or DEFAULT_MODEL]
         fmu = embedded_fmu(plan.model)
     plan = replace(_study_plan(args, plan), settle=settle_options(args, plan.settle),
-                   cycles=args.cycles or plan.cycles)
+                   cycles=args.cycles or plan.cycles,
+                   hopf_curves=plan.hopf_curves if args.hopf_curves is None else args.hopf_curves)
     if args.write_config:
         print(write_config(plan, fmu), end="")
         return 0

@@ -1,0 +1,74 @@
+"""The unstable region that Hopf curves enclose in a box of two parameters.
+
+A Hopf curve that enters and leaves the box cuts it in two; which side is unstable follows
+from the sweep: the midpoints of its branches' unstable intervals lie there. The region is
+the intersection of the unstable sides of every such curve (the gear's lower boundary with
+its nose, and the upper one coming back into the box), evaluated on a grid for shading.
+A curve that ends inside the box (it failed, or ran out of points) cuts nothing and is left
+out; without any cutting curve there is no region (None).
+"""
+from __future__ import annotations
+
+from typing import Optional, Sequence
+
+import numpy as np
+
+Box = tuple[tuple[float, float], tuple[float, float]]
+ON_EDGE = 1e-6  # an end this close to an edge (relative to the box) lies on it
+
+
+def _perimeter(point: np.ndarray, box: Box) -> Optional[float]:
+    """Where on the box's edge a point lies, counter-clockwise from (xlo, ylo): 0-1 bottom,
+    1-2 right, 2-3 top, 3-4 left; None off the edge."""
+    (xlo, xhi), (ylo, yhi) = box
+    u = (point[0] - xlo) / (xhi - xlo)
+    v = (point[1] - ylo) / (yhi - ylo)
+    if abs(v) <= ON_EDGE:
+        return float(np.clip(u, 0, 1))
+    if abs(u - 1) <= ON_EDGE:
+        return 1 + float(np.clip(v, 0, 1))
+    if abs(v - 1) <= ON_EDGE:
+        return 2 + float(np.clip(1 - u, 0, 1))
+    if abs(u) <= ON_EDGE:
+        return 3 + float(np.clip(1 - v, 0, 1))
+    return None
+
+
+def _corners_between(t_from: float, t_to: float, box: Box) -> list[tuple[float, float]]:
+    """The box's corners passed walking counter-clockwise from t_from to t_to."""
+    (xlo, xhi), (ylo, yhi) = box
+    corners = {1: (xhi, ylo), 2: (xhi, yhi), 3: (xlo, yhi), 4: (xlo, ylo)}
+    end = t_to if t_to >= t_from else t_to + 4
+    return [corners[(k - 1) % 4 + 1] for k in range(int(np.floor(t_from)) + 1, int(np.ceil(end)))
+            if t_from < k < end]
+
+
+def _sides(curve: np.ndarray, box: Box) -> Optional[tuple[np.ndarray, np.ndarray]]:
+    """The two polygons a curve from edge to edge cuts the box into; None if it does not."""
+    t_start, t_end = _perimeter(curve[0], box), _perimeter(curve[-1], box)
+    if t_start is None or t_end is None:
+        return None
+    ccw = np.vstack([curve, _corners_between(t_end, t_start, box) or np.empty((0, 2))])
+    cw = np.vstack([curve, _corners_between(t_start, t_end, box)[::-1] or np.empty((0, 2))])
+    return ccw, cw
+
+
+def unstable_mask(curves: Sequence[np.ndarray], box: Box, unstable: np.ndarray,
+                  X: np.ndarray, Y: np.ndarray) -> Optional[np.ndarray]:
+    """True at the grid points (X, Y) inside the unstable region: on the side of every cutting
+    curve (an (m, 2) array of its points) where the points `unstable` (k, 2) lie."""
+    from matplotlib.path import Path
+
+    grid = np.column_stack([X.ravel(), Y.ravel()])
+    mask = None
+    for curve in curves:
+        sides = _sides(np.asarray(curve, float), box)
+        if sides is None or not len(unstable):
+            continue
+        inside = [Path(side).contains_points(unstable) for side in sides]
+        counts = [int(np.count_nonzero(i)) for i in inside]
+        if counts[0] == counts[1]:
+            continue  # the sweep cannot tell the sides apart
+        side = Path(sides[int(np.argmax(counts))]).contains_points(grid).reshape(X.shape)
+        mask = side if mask is None else mask & side
+    return mask
