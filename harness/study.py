@@ -1,11 +1,11 @@
 """`fmubif study`: the paper's analysis on an embedded model with its defaults.
 
 Phases, each written before the next starts: the one-parameter branch (the paper's Fig. 6),
-the quasi-2-parameter sweep (its Fig. 7a) with the stability boundary, the limit cycles
-born at the Hopf points (the shimmy amplitude: the branch's families, drawn above its
-equilibria in Fig. 6, or with `cycles="all"` every sweep branch's too, and their amplitude
-map), the time-domain grid marked s/u/m on the boundary with the unstable region shaded
-(its Fig. 7b), then report.md with the Hopf table, the cycles, the agreement of the runs
+the quasi-2-parameter sweep (its Fig. 7a), the Hopf curves through the sweep's Hopf points
+(the true stability boundary, closed through its nose), the limit cycles born at the Hopf
+points (the shimmy amplitude: the branch's families, drawn above its equilibria in Fig. 6,
+or with `cycles="all"` every sweep branch's too, and their amplitude map), the time-domain
+grid marked s/u/m on the boundary the curves enclose, shaded (its Fig. 7b), then report.md with the Hopf table, the cycles, the agreement of the runs
 with the continuation, and the cost of every phase. Branches, families and runs go in
 parallel with `Parallel`; an interrupted study resumes (`resume=True`) from the pieces it
 finished.
@@ -182,7 +182,7 @@ def run_study(out: Path, model: str = DEFAULT_MODEL, progress: bool = True,
               sum(r.seconds.get("total", 0.0) for r in sweep.runs), _sum_calls([r.calls for r in sweep.runs]),
               len(sweep.runs) + len(sweep.failed) - len(sweep.resumed), len(sweep.resumed)),
         Phase(f"Hopf curves ({len(curves)})", t_curves - t_sweep, t_curves - t_sweep, {},
-              int(plan.hopf_curves), 0),
+              len(curves), 0),
         Phase(f"limit cycles ({_families(found.count)})", t2 - t_curves,
               sum(f.diagnostics.get("seconds", 0.0) for f in found.families()),
               {}, found.computed, found.count - found.computed),
