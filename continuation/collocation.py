@@ -14,10 +14,15 @@ equations, n periodicity equations U[0] = U[-1], an integral phase condition
 int <x - x_ref, x_ref'> ds = 0 against a reference orbit, and one border row (the
 pseudo-arclength condition, or a fixed parameter) supplied by the caller.
 
-The Jacobian is assembled block-wise from f_x at the collocation points into a sparse
-matrix and factorised with scipy.sparse.linalg.splu. The same blocks, condensed interval by
-interval, give the monodromy matrix (the collocation discretisation of the variational
-equation, with the same accuracy as the orbit).
+The Jacobian is assembled block-wise from f_x at the collocation points. It is factorised
+by condensation (`CondensedCore`, `CondensedLU`): in each interval the unknowns of its
+ncol later nodes are eliminated by a dense LU of the interval's block (batched over the
+intervals), which leaves a small sparse system in the mesh points, T and lam (the
+collocation's multiple-shooting form) for the periodicity, phase and border rows. The same
+elimination gives the monodromy matrix (the collocation discretisation of the variational
+equation, with the same accuracy as the orbit). On an orbit of the 66-state gear (20
+intervals of 4 points) this took a sixth of the time of a sparse LU (scipy's splu) of the
+whole matrix, with a componentwise backward error of 7e-10 against splu's 1e-7.
 
 On y' = lam y, m-point Gauss-Legendre collocation is the Gauss Runge-Kutta method: over an
 interval of length h it multiplies y by R(lam T h), R the (m, m) Pade approximant of e^z.
@@ -32,12 +37,17 @@ in newtons does not swamp an angle in radians.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+import warnings
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Optional
 
 import numpy as np
+import scipy.linalg as sla
 import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
-from .system import ExtendedSystem
+from .system import EvaluationError, ExtendedSystem
 
 Array = np.ndarray
 # Mesh adaptation floors its monitor at this fraction of the mean, so that where the orbit
@@ -62,11 +72,12 @@ def gauss_legendre(m: int) -> tuple[Array, Array]:
 
 
 class LagrangeBasis:
-    """The ncol + 1 Lagrange polynomials on equidistant nodes of [0, 1], in monomial form
-    (the Vandermonde matrix has condition number 7e2 for ncol = 4, 3e5 for ncol = 7)."""
+    """The Lagrange polynomials on the given nodes of [0, 1], in monomial form (on ncol + 1
+    equidistant nodes the Vandermonde matrix has condition number 7e2 for ncol = 4, 3e5 for
+    ncol = 7)."""
 
-    def __init__(self, ncol: int) -> None:
-        self.nodes = np.linspace(0.0, 1.0, ncol + 1)
+    def __init__(self, nodes: Array) -> None:
+        self.nodes = np.asarray(nodes, dtype=float)
         # coef[k, l]: coefficient of s^k in L_l(s)
         self.coef = np.linalg.inv(np.vander(self.nodes, increasing=True))
 
@@ -84,13 +95,25 @@ class LagrangeBasis:
 
 @dataclass
 class Evaluation:
-    """What one assembly at u gives: residual, sparse Jacobian, collocation blocks, and
-    int_0^1 f_x ds over the orbit (whose eigenvalues `discrete_multipliers` takes)."""
+    """What one assembly at u gives: the residual and, with the Jacobian, the collocation
+    blocks, their columns of T and lam, f, f_x and f_lam at the collocation points and
+    int_0^1 f_x ds over the orbit (whose eigenvalues `discrete_multipliers` takes); the
+    sparse Jacobian (without the phase and border rows) on demand. A chord matrix made of
+    other values than the orbit's own (`Collocation.linearisation`) has no residual."""
 
-    residual: Array
-    jacobian: sp.csr_matrix | None
-    blocks: Array | None  # (ntst, ncol*n, (ncol+1)*n): d(collocation) / d(nodes of the interval)
-    mean_jacobian: Array | None = None
+    residual: Optional[Array]
+    # (ntst, ncol*n, (ncol+1)*n): d(collocation) / d(nodes of the interval)
+    blocks: Optional[Array] = None
+    params: Optional[Array] = None  # (ntst, ncol*n, 2): d(collocation) / d(T, lam)
+    f: Optional[Array] = None       # (ntst*ncol, n) at the collocation points
+    f_x: Optional[Array] = None     # (ntst*ncol, n, n)
+    f_lam: Optional[Array] = None   # (ntst*ncol, n)
+    mean_jacobian: Optional[Array] = None
+    coll: Optional["Collocation"] = field(default=None, repr=False)
+
+    @cached_property
+    def jacobian(self) -> Optional[sp.csr_matrix]:
+        return None if self.blocks is None else self.coll.sparse_jacobian(self)
 
 
 class Collocation:
@@ -108,8 +131,10 @@ class Collocation:
         if self.mesh.shape != (ntst + 1,) or np.any(np.diff(self.mesh) <= 0):
             raise ValueError("the mesh must increase from 0 to 1 with ntst + 1 points")
         self.h = np.diff(self.mesh)
-        self.basis = LagrangeBasis(ncol)
+        self.basis = LagrangeBasis(np.linspace(0.0, 1.0, ncol + 1))
         zc, self.wc = gauss_legendre(ncol)
+        self.zc = zc
+        self.gauss_basis = LagrangeBasis(zc)  # through the collocation points of an interval
         self.Lc = self.basis.values(zc)
         self.Dc = self.basis.values(zc, 1)
         # ncol + 1 Gauss points integrate the product of two profiles (degree 2 ncol) exactly
@@ -120,6 +145,8 @@ class Collocation:
         self.size = self.n_nodes * n + 2          # unknowns: nodes, T, lam
         self.iT, self.ilam = self.n_nodes * n, self.n_nodes * n + 1
         self.node_index = ncol * np.arange(ntst)[:, None] + np.arange(ncol + 1)[None, :]
+        self.mesh_nodes = ncol * np.arange(ntst + 1)                 # the nodes at mesh points
+        self.interior_nodes = self.node_index[:, 1:-1]               # (ntst, ncol - 1)
         self.times = (self.mesh[:-1, None] + self.h[:, None] * self.basis.nodes[None, :-1]
                       ).ravel()
         self.times = np.append(self.times, 1.0)   # scaled time of every node
@@ -205,20 +232,18 @@ class Collocation:
         """Max and min over the orbit of each state, of the piecewise polynomial itself:
         at the nodes, and at the critical points of the intervals next to the best node."""
         hi, lo = nodes.max(axis=0), nodes.min(axis=0)
-        for i in range(self.n):
-            for sign, best in ((1.0, hi), (-1.0, lo)):
-                k = int(np.argmax(sign * nodes[:, i]))
-                near = {max(k - 1, 0) // self.ncol, min(k, self.n_nodes - 2) // self.ncol}
-                if k in (0, self.n_nodes - 1):  # the first and last node are one point
-                    near |= {0, self.ntst - 1}
-                for j in near:
-                    c = self.basis.coef @ nodes[self.node_index[j], i]   # monomials in s
-                    roots = np.polynomial.polynomial.polyroots(
-                        np.polynomial.polynomial.polyder(c)) if self.ncol > 1 else []
-                    for r in roots:
-                        if abs(r.imag) < 1e-12 and 0.0 < r.real < 1.0:
-                            v = np.polynomial.polynomial.polyval(r.real, c)
-                            best[i] = max(best[i], v) if sign > 0 else min(best[i], v)
+        if self.ncol == 1:
+            return hi, lo
+        states = np.arange(self.n)
+        for best, k, fold, side in ((hi, np.argmax(nodes, axis=0), np.maximum, 0),
+                                    (lo, np.argmin(nodes, axis=0), np.minimum, 1)):
+            first = np.maximum(k - 1, 0) // self.ncol
+            second = np.minimum(k, self.n_nodes - 2) // self.ncol
+            end = (k == 0) | (k == self.n_nodes - 1)  # the first and last node are one point
+            for j in (first, second, np.where(end, 0, first), np.where(end, self.ntst - 1, first)):
+                values = nodes[self.node_index[j], states[:, None]]       # (n, ncol + 1)
+                c = np.einsum("kl,il->ik", self.basis.coef, values)          # monomials in s
+                best[:] = fold(best, _critical_values(c)[side])
         return hi, lo
 
     def interpolate_to(self, other: "Collocation", nodes: Array) -> Array:
@@ -250,7 +275,7 @@ class Collocation:
     # --- equations ---------------------------------------------------------------------
     def assemble(self, ext: ExtendedSystem, u: Array, jacobian: bool = True) -> Evaluation:
         """Residual of the collocation and periodicity equations at u and, if asked, their
-        sparse Jacobian (the caller adds the phase and border rows, which are linear)."""
+        linearisation (the caller adds the phase and border rows, which are linear)."""
         n, ncol, ntst = self.n, self.ncol, self.ntst
         X = self.nodes(u)
         T, lam = float(u[self.iT]), float(u[self.ilam])
@@ -258,46 +283,211 @@ class Collocation:
         Xc = np.einsum("kl,jln->jkn", self.Lc, Xj).reshape(-1, n)     # collocation points
         dX = np.einsum("kl,jln->jkn", self.Dc, Xj) / self.h[:, None, None]
         if not jacobian:
-            F = ext.f_many(Xc, lam).reshape(ntst, ncol, n)
-            return Evaluation(np.concatenate([(dX - T * F).ravel(), X[0] - X[-1]]), None, None)
-        # f, f_x and f_lam at one point, then the next: a model that keeps the
-        # linearisation of its last point (an FMU's Jacobian cache) computes it once a point
-        at_points = [(ext.f(x, lam), ext.jac_x(x, lam), ext.jac_lam(x, lam)) for x in Xc]
-        F = np.array([a[0] for a in at_points]).reshape(ntst, ncol, n)
-        A = np.array([a[1] for a in at_points]).reshape(ntst, ncol, n, n)
-        Fl = np.array([a[2] for a in at_points]).reshape(-1)
-        residual = np.concatenate([(dX - T * F).ravel(), X[0] - X[-1]])
+            F = ext.f_many(Xc, lam)
+            return Evaluation(self._residual(X, dX, T, F))
+        F, A, Fl = linearise(ext, Xc, lam)
+        return self.linearisation(T, F, A, Fl, self._residual(X, dX, T, F))
+
+    def _residual(self, X: Array, dX: Array, T: float, F: Array) -> Array:
+        return np.concatenate([(dX - T * F.reshape(dX.shape)).ravel(), X[0] - X[-1]])
+
+    def linearisation(self, T: float, F: Array, A: Array, Fl: Array,
+                      residual: Optional[Array] = None) -> Evaluation:
+        """The Evaluation of f, f_x and f_lam at the collocation points (rows of F, A, Fl) for
+        the period T; without a residual, a chord matrix built from other values than the
+        orbit's own (carried over from another mesh, extrapolated)."""
+        n, ncol, ntst = self.n, self.ncol, self.ntst
         # block[j, k, a, l, b] = Dc[k, l] / h_j delta_ab - T Lc[k, l] A[j, k, a, b]
         blocks = (np.einsum("kl,ab->kalb", self.Dc, np.eye(n))[None]
                   / self.h[:, None, None, None, None]
-                  - T * np.einsum("kl,jkab->jkalb", self.Lc, A))
+                  - T * np.einsum("kl,jkab->jkalb", self.Lc, A.reshape(ntst, ncol, n, n)))
         blocks = blocks.reshape(ntst, ncol * n, (ncol + 1) * n)
-        nc = self.n_colloc
+        params = np.stack([-F.reshape(ntst, ncol * n), -T * Fl.reshape(ntst, ncol * n)], axis=2)
+        mean_jacobian = np.einsum("j,k,jkab->ab", self.h, self.wc, A.reshape(ntst, ncol, n, n))
+        return Evaluation(residual, blocks, params, F, A, Fl, mean_jacobian, self)
+
+    def sparse_jacobian(self, core: Evaluation) -> sp.csr_matrix:
+        """The collocation and periodicity rows of the Jacobian as a sparse matrix."""
+        n, nc = self.n, self.n_colloc
         per = np.arange(n)
         rows = np.concatenate([self._block_rows, np.arange(nc), np.arange(nc),
                                nc + per, nc + per])
         cols = np.concatenate([self._block_cols, np.full(nc, self.iT), np.full(nc, self.ilam),
                                per, self.iT - n + per])
-        vals = np.concatenate([blocks.ravel(), -F.ravel(), -T * Fl, np.ones(n), -np.ones(n)])
-        J = sp.csr_matrix((vals, (rows, cols)), shape=(nc + n, self.size))
-        mean_jacobian = np.einsum("j,k,jkab->ab", self.h, self.wc, A)
-        return Evaluation(residual, J, blocks, mean_jacobian)
+        vals = np.concatenate([core.blocks.ravel(), core.params[:, :, 0].ravel(),
+                               core.params[:, :, 1].ravel(), np.ones(n), -np.ones(n)])
+        return sp.csr_matrix((vals, (rows, cols)), shape=(nc + n, self.size))
 
-    def bordered(self, core: sp.csr_matrix, *rows: Array) -> sp.csc_matrix:
-        """The square matrix of the core Jacobian with the phase and border rows below."""
-        return sp.vstack([core, sp.csr_matrix(np.vstack(rows))], format="csc")
+    def carry(self, source: "Collocation", values: Array) -> Array:
+        """Values at the collocation points of `source` (rows), interpolated to these points:
+        the polynomial through the ncol points of each of source's intervals (O(h^ncol))."""
+        s = (self.mesh[:-1, None] + self.h[:, None] * self.zc[None, :]).ravel()
+        j = np.clip(np.searchsorted(source.mesh, s, side="right") - 1, 0, source.ntst - 1)
+        w = source.gauss_basis.values((s - source.mesh[j]) / source.h[j])  # (points, ncol)
+        points = source.ncol * j[:, None] + np.arange(source.ncol)[None, :]
+        return np.einsum("ik,ik...->i...", w, values[points])
+
+    def factor(self, core: Evaluation, phase: Array, border: Array) -> "CondensedLU":
+        """The matrix [core Jacobian; phase; border], factorised by condensation."""
+        return CondensedCore(self, core).bordered(phase, border)
 
     def monodromy(self, blocks: Array) -> Array:
         """Monodromy matrix: on each interval the linearised collocation equations give the
         end node from the start node (v_end = P_j v_start); M = P_(ntst-1) ... P_0."""
         n = self.n
-        P = -np.linalg.solve(blocks[:, :, n:], blocks[:, :, :n])[:, -n:, :]
-        M = np.eye(n)
-        for Pj in P:
-            M = Pj @ M
-        return M
+        return _chain(-np.linalg.solve(blocks[:, :, n:], blocks[:, :, :n])[:, -n:, :])
+
+    @cached_property
+    def reduced_pattern(self) -> tuple[Array, Array]:
+        """Rows and columns of the condensed system's sparse part, in the order of
+        `CondensedLU`'s values: m_(j+1), G_j m_j, E_j (T, lam), then periodicity."""
+        n, ntst = self.n, self.ntst
+        size = (ntst + 1) * n + 2
+        eq = np.arange(ntst * n).reshape(ntst, n)                    # interval j's n rows
+        first = (n * np.arange(ntst))[:, None] + np.arange(n)[None, :]  # columns of m_j
+        per = ntst * n + np.arange(n)
+        rows = [eq.ravel(), np.repeat(eq.ravel(), n), np.repeat(eq.ravel(), 2), per, per]
+        cols = [(first + n).ravel(), np.tile(first, (1, n)).reshape(ntst, n, n).ravel(),
+                np.tile([size - 2, size - 1], ntst * n), np.arange(n), ntst * n + np.arange(n)]
+        return np.concatenate(rows), np.concatenate(cols)
 
     def discrete_multipliers(self, eigenvalues: Array, T: float) -> Array:
         """What this mesh makes of exp(lam T) for a mode x' = lam x: prod_j R(lam T h_j)."""
         z = np.asarray(eigenvalues, dtype=complex)[:, None] * (T * self.h)[None, :]
         return np.prod(stability_function(z, self.ncol), axis=1)
+
+
+def _critical_values(c: Array) -> tuple[Array, Array]:
+    """Per row of c (monomial coefficients in s), the largest and the smallest value of the
+    polynomial at its real critical points in (0, 1) (-inf and inf where it has none): what
+    np.polynomial's polyroots and polyval compute row by row (the roots of the derivative as
+    the eigenvalues of its rotated companion matrix, the values by Horner's rule), for all
+    rows at once."""
+    d = c[:, 1:] * np.arange(1, c.shape[1])        # the derivatives
+    roots = np.full((len(c), d.shape[1] - 1), np.nan, dtype=complex)
+    regular = d[:, -1] != 0
+    if d.shape[1] == 2:
+        roots[regular, 0] = -d[regular, 0] / d[regular, 1]
+    elif np.any(regular):
+        m = d.shape[1] - 1
+        companion = np.zeros((np.count_nonzero(regular), m, m))
+        companion[:, np.arange(1, m), np.arange(m - 1)] = 1.0
+        companion[:, :, -1] -= d[regular, :-1] / d[regular, -1:]
+        roots[regular] = np.linalg.eigvals(companion[:, ::-1, ::-1])
+    for i in np.flatnonzero(~regular):  # a lower degree: np.polynomial's own
+        r = np.polynomial.polynomial.polyroots(d[i])
+        roots[i, : r.size] = r
+    x = roots.real
+    inside = (np.abs(roots.imag) < 1e-12) & (x > 0.0) & (x < 1.0)
+    values = c[:, -1:] + 0.0 * x
+    for k in range(2, c.shape[1] + 1):
+        values = c[:, -k, None] + values * x
+    return (np.where(inside, values, -np.inf).max(axis=1, initial=-np.inf),
+            np.where(inside, values, np.inf).min(axis=1, initial=np.inf))
+
+
+def linearise(ext: ExtendedSystem, X: Array, lam: float) -> tuple[Array, Array, Array]:
+    """f, f_x and f_lam at the rows of X. A system with `linearise_many(X, p) -> (f, f_x,
+    f_p)` gives them in one call (several FMU instances in parallel, say), counted and
+    checked here as ExtendedSystem counts and checks its calls; otherwise f, f_x and f_lam
+    at one point, then the next: a model that keeps the linearisation of its last point (an
+    FMU's Jacobian cache) computes it once a point."""
+    batch = getattr(ext.system, "linearise_many", None)
+    if not callable(batch):
+        at_points = [(ext.f(x, lam), ext.jac_x(x, lam), ext.jac_lam(x, lam)) for x in X]
+        return tuple(np.array([a[k] for a in at_points]) for k in range(3))
+    p = ext.params(lam)
+    m, n = X.shape
+    ext.nfev += m
+    ext.njev += m
+    try:
+        F, A, P = (np.asarray(v, dtype=float) for v in batch(X, p))
+    except Exception as exc:  # any model failure is a failed evaluation, as in ExtendedSystem
+        raise EvaluationError(f"linearise_many raised {type(exc).__name__}: {exc} at "
+                              f"p = {p[ext.index]:.10g}") from exc
+    if F.shape != (m, n) or A.shape != (m, n, n) or P.shape != (m, n, p.size):
+        raise EvaluationError(f"linearise_many returned shapes {F.shape}, {A.shape}, {P.shape}")
+    if not (np.all(np.isfinite(F)) and np.all(np.isfinite(A)) and np.all(np.isfinite(P))):
+        raise EvaluationError(f"linearise_many returned non-finite values at "
+                              f"p = {p[ext.index]:.10g}")
+    return F, A, P[:, :, ext.index]
+
+
+def _chain(P: Array) -> Array:
+    """P[-1] ... P[1] P[0]."""
+    M = np.eye(P.shape[1])
+    for Pj in P:
+        M = Pj @ M
+    return M
+
+
+class CondensedCore:
+    """The collocation blocks of one linearisation with the ncol later nodes of each interval
+    eliminated: K_j, the block's columns of those nodes, LU-factorised (all intervals in one
+    batched call), G_j = K_j^-1 (the block's columns of the first node) and E_j = K_j^-1
+    (its columns of T and lam). The later nodes of interval j are then g_j - G_j m_j -
+    E_j (T, lam), with m_j its first node and g_j = K_j^-1 (its right-hand side); the last of
+    them is m_(j+1), and -G_j^end is the interval's factor of the monodromy matrix."""
+
+    def __init__(self, coll: Collocation, core: Evaluation) -> None:
+        n = coll.n
+        self.coll = coll
+        with warnings.catch_warnings():  # a singular block shows as non-finite G below
+            warnings.simplefilter("ignore", sla.LinAlgWarning)
+            self.lu = sla.lu_factor(core.blocks[:, :, n:], check_finite=False)
+            GE = sla.lu_solve(self.lu, np.concatenate([core.blocks[:, :, :n], core.params], axis=2),
+                              check_finite=False)
+        if not np.all(np.isfinite(GE)):
+            raise np.linalg.LinAlgError("singular collocation block")
+        self.G, self.E = GE[:, :, :n], GE[:, :, n:]
+
+    def monodromy(self) -> Array:
+        """The monodromy matrix of `Collocation.monodromy`, from the same elimination."""
+        return _chain(-self.G[:, -self.coll.n:, :])
+
+    def bordered(self, phase: Array, border: Array) -> "CondensedLU":
+        return CondensedLU(self, np.vstack([phase, border]))
+
+
+class CondensedLU:
+    """[core Jacobian; phase; border] solved through `CondensedCore`: the condensed system in
+    the mesh points m_0 ... m_ntst and (T, lam) has the rows m_(j+1) + G_j^end m_j +
+    E_j^end (T, lam) = g_j^end, the periodicity m_0 - m_ntst, and the two dense rows with
+    the interior nodes substituted; a sparse LU of it (size (ntst + 1) n + 2)."""
+
+    def __init__(self, core: CondensedCore, rows: Array) -> None:
+        coll = self.coll = core.coll
+        self.core = core
+        n, ntst, ncol = coll.n, coll.ntst, coll.ncol
+        nodes = rows[:, : coll.iT].reshape(2, coll.n_nodes, n)
+        # the dense rows' weights of the interior nodes, as g_j's interior part is laid out
+        self.interior = nodes[:, coll.interior_nodes].reshape(2, ntst * (ncol - 1) * n)
+        inner = self.interior.reshape(2, ntst, (ncol - 1) * n)
+        mesh = nodes[:, coll.mesh_nodes].copy()                       # (2, ntst + 1, n)
+        mesh[:, :-1] -= np.einsum("rjk,jkn->rjn", inner, core.G[:, :-n, :])
+        tail = rows[:, coll.iT:] - np.einsum("rjk,jkt->rt", inner, core.E[:, :-n, :])
+        size = (ntst + 1) * n + 2
+        r, c = coll.reduced_pattern
+        vals = np.concatenate([np.ones(ntst * n), core.G[:, -n:, :].ravel(),
+                               core.E[:, -n:, :].ravel(), np.ones(n), -np.ones(n)])
+        dense = np.concatenate([mesh.reshape(2, -1), tail], axis=1)
+        M = sp.csc_matrix((np.concatenate([vals, dense.ravel()]),
+                           (np.concatenate([r, np.repeat([size - 2, size - 1], size)]),
+                            np.concatenate([c, np.tile(np.arange(size), 2)]))), shape=(size, size))
+        self.lu = spla.splu(M)
+
+    def solve(self, b: Array) -> Array:
+        coll, core = self.coll, self.core
+        n, ntst, ncol, nc = coll.n, coll.ntst, coll.ncol, coll.n_colloc
+        g = sla.lu_solve(core.lu, b[:nc].reshape(ntst, ncol * n, 1), check_finite=False)[:, :, 0]
+        rhs = np.concatenate([g[:, -n:].ravel(), b[nc:nc + n],
+                              b[nc + n:] - self.interior @ g[:, :-n].ravel()])
+        z = self.lu.solve(rhs)
+        mesh, t = z[:-2].reshape(ntst + 1, n), z[-2:]
+        y = g - np.einsum("jkn,jn->jk", core.G, mesh[:-1]) - core.E @ t
+        x = np.empty(coll.size)
+        X = x[: coll.iT].reshape(coll.n_nodes, n)
+        X[coll.mesh_nodes] = mesh
+        X[coll.interior_nodes] = y[:, :-n].reshape(ntst, ncol - 1, n)
+        x[coll.iT:] = t
+        return x

@@ -6,12 +6,17 @@ Orbits are discretised by orthogonal collocation (collocation.py) and continued 
 pseudo-arclength in u = (x(.), T, p) with the inner product
 <u, v> = int_0^1 <x_u, x_v> ds + T_u T_v + p_u p_v. Each step predicts along the unit
 tangent and corrects by Newton on the collocation, periodicity and integral phase
-conditions (the phase against the previous orbit) and the arclength condition, with a
-sparse LU (scipy.sparse.linalg.splu) of the block-assembled Jacobian. Every few points
-the mesh is redistributed to equidistribute the collocation error estimate, which keeps
-a fixed number of intervals accurate on orbits with fast layers (relaxation oscillations).
-Every converged orbit gets its Floquet multipliers, their resolution by the mesh and its
-stability (floquet.py).
+conditions (the phase against the previous orbit) and the arclength condition, with the
+block-assembled Jacobian factorised by condensation (collocation.py). The chord corrector's
+matrix is the linearisations at the last two orbits extrapolated to the predicted one, its
+steps improved by Broyden's rank-one updates: a step costs function evaluations and one
+Jacobian, at the new orbit, for its tangent and multipliers (on an FMU a Jacobian at all
+collocation points costs 25 times their function evaluations); a step whose secant already
+turns too far is rejected before that Jacobian. Every few points the mesh is redistributed
+to equidistribute the collocation error estimate, which keeps a fixed number of intervals
+accurate on orbits with fast layers (relaxation oscillations); the linearisations are then
+interpolated to the new mesh. Every converged orbit gets its Floquet multipliers, their
+resolution by the mesh and its stability (floquet.py).
 
 With `scales` (an FMU's nominal values) every norm, inner product and tolerance measures
 state i in units of scales[i]; otherwise a state of large units (a force in newtons) takes
@@ -20,9 +25,13 @@ up the whole arclength and the steps stall.
 A family born at one Hopf point often dies at another: its amplitude returns to zero and,
 continued further, the orbit would pass through the equilibrium and come out turned over
 (the same orbits again, the parameter running back). The family ends there instead: when
-the oscillation of a new orbit points against the previous one's (or has all but
+the oscillation of a corrected orbit points against the previous one's (or has all but
 vanished), the Hopf point is located on the equilibria (Newton on f = 0, Brent on the real
-part of the eigenvalue nearest 2 pi i / T) and becomes the last point, label HB.
+part of the eigenvalue nearest 2 pi i / T) and becomes the last point, label HB. The test
+comes before the tangent-angle test: the tangent of an orbit past the Hopf point points back,
+so that test would reject the step and halve it, again and again towards the Hopf point
+(on the gear 17 of 57 steps after the orbit at 4 % of the largest amplitude, each halving
+costing one or two orbits with their Jacobians).
 
 An interrupted or budget-limited family keeps a checkpoint (the mesh, the last orbit, its
 tangent, the step size and the counts), from which `resume_cycles` continues exactly as
@@ -55,10 +64,9 @@ from dataclasses import dataclass
 from typing import Any, Callable, Optional
 
 import numpy as np
-import scipy.sparse.linalg as spla
 from scipy.optimize import brentq
 
-from .collocation import Collocation, Evaluation
+from .collocation import Collocation, CondensedCore, CondensedLU, Evaluation
 from .cycle import CycleBranch, CyclePoint, CycleSpecialPoint
 from .floquet import (critical_multiplier, is_stable_cycle, ns_count, ns_pair, pd_test, resolution,
                       split_trivial, unresolved_modes)
@@ -75,12 +83,20 @@ OnPoint = Callable[[CycleBranch], None]
 DIVERGENCE = 1e6
 # A trivial multiplier further than this from 1 means the mesh is too coarse for the orbit.
 TRIVIAL_WARN = 1e-3
-# A chord step must cut the residual at least by this factor; otherwise the Jacobian is
-# refreshed (0.25: about as fast as two Newton steps).
-CONTRACTION = 0.25
+# A Broyden update whose denominator is below this would blow the step up: the updates
+# start again from the chord matrix instead.
+BROYDEN_BREAKDOWN = 0.1
 # A new orbit whose oscillation is below this fraction of the previous one's has reached
 # the equilibrium (a corrector may also land on the constant orbit there).
 ZERO_AMPLITUDE = 1e-3
+
+
+@dataclass
+class _Linearisation:
+    """The Jacobian at a converged orbit u, on the mesh it converged on (core.coll)."""
+
+    core: Evaluation
+    u: Array
 
 
 @dataclass
@@ -92,7 +108,8 @@ class _Point:
     multipliers: Array
     resolved: Array        # which multipliers the mesh resolves
     stable: bool = False
-    lu: Optional[spla.SuperLU] = None  # [core Jacobian; phase(own orbit); <t, .>], factorised
+    lin: Optional[_Linearisation] = None  # kept when the mesh is adapted to the orbit
+    lu: Optional[CondensedLU] = None  # [lin; phase(own orbit); <t, .>] once factorised
 
 
 def continue_cycles(system: System, x_hopf: Array, p_hopf: Array, omega: float,
@@ -182,6 +199,9 @@ class _CycleContinuation:
         self.worst_trivial = 0.0
         self.warnings: list[str] = []
         self.earlier_seconds = 0.0  # of the runs before a resumed one
+        # the linearisation at the point before the current one, and the step between them
+        self.previous: Optional[_Linearisation] = None
+        self.last_ds = 0.0
 
     # --- the run -----------------------------------------------------------------------
     def run(self, start: Callable[[], _Point]) -> CycleBranch:
@@ -198,7 +218,14 @@ class _CycleContinuation:
                 return self._finish(clock, True, f"point budget of {budget} reached",
                                     "budget")
             try:
-                new, iterations = self._step(cur, steps.ds)
+                u, core, iterations = self._correct(cur, steps.ds)
+                # the tangent turns about twice as far as the secant: a step whose secant
+                # turned too far is rejected before the Jacobian at its orbit
+                if steps.too_sharp(2.0 * self._secant_angle(cur, u)):
+                    continue
+                if self.opts.end_at_hopf and self._through_equilibrium(cur.u, u):
+                    return self._end_at_hopf(clock, cur.u, u)
+                new = self._point(u, core, cur.t)
             except (EvaluationError, StepFailure, np.linalg.LinAlgError, RuntimeError) as exc:
                 if not steps.retry_after_failure():
                     self.branch.points[-1].label = "MX"
@@ -208,8 +235,6 @@ class _CycleContinuation:
             angle = float(np.arccos(np.clip(self.coll.inner(cur.t, new.t), -1.0, 1.0)))
             if steps.too_sharp(angle):
                 continue
-            if self.opts.end_at_hopf and self._through_equilibrium(cur, new):
-                return self._end_at_hopf(clock, cur, new)
             lam = new.u[self.coll.ilam]
             if not self.opts.p_min <= lam <= self.opts.p_max:
                 bound = self.opts.p_max if lam > self.opts.p_max else self.opts.p_min
@@ -226,6 +251,7 @@ class _CycleContinuation:
                                     f"reached the bound {self.branch.parameter} = {bound}", "bound")
             self._special_points(cur, new, steps.ds)
             self._append(new, None)
+            self.previous, self.last_ds = cur.lin, steps.ds
             cur = new
             if self.opts.adapt_every and self.n_regular % self.opts.adapt_every == 0:
                 cur = self._remesh(cur)
@@ -285,11 +311,12 @@ class _CycleContinuation:
                              f"{self.opts.ncol} on {self.opts.ntst} intervals needs {coll.size}")
         last = self.branch.points[-1]
         last.label = cp["label"]  # UZ at a spent budget was only the end of that run
-        lu = None
-        if cp["chord"]:  # the factorised matrix the next step would have started from
-            core = coll.assemble(self.ext, u)
-            lu = spla.splu(coll.bordered(core.jacobian, coll.phase_row(coll.nodes(u)),
-                                         coll.weighted(t)))
+        # the linearisations the next step's chord matrix is made of, computed again: the
+        # point's own (at u unless its mesh was adapted since) and the previous point's
+        here = cp.get("linearised_at") or ({"mesh": cp["mesh"], "u": cp["u"]} if cp["chord"]
+                                           else None)
+        self.previous = self._linearise(cp.get("previous"))
+        self.last_ds = float(cp.get("last_ds", 0.0))
         self.steps.ds, self.steps.rejected = float(cp["ds"]), int(cp["rejected_steps"])
         self.n_regular = int(cp["regular_points"])
         self.newton_iterations = int(cp["newton_iterations"])
@@ -299,14 +326,26 @@ class _CycleContinuation:
         self.worst_trivial = float(cp["worst_trivial"])
         self.warnings = list(cp["warnings"])
         self.earlier_seconds = float(cp["seconds"])
-        return _Point(u, t, last.multipliers, last.resolved, last.stable, lu)
+        return _Point(u, t, last.multipliers, last.resolved, last.stable, self._linearise(here))
+
+    def _linearise(self, record: Optional[dict[str, Any]]) -> Optional[_Linearisation]:
+        """The linearisation at a checkpoint's record of an orbit and its mesh."""
+        if record is None:
+            return None
+        mesh, u = np.asarray(record["mesh"], float), np.asarray(record["u"], float)
+        coll = self.coll if np.array_equal(mesh, self.coll.mesh) else Collocation(
+            self.n, self.coll.ntst, self.coll.ncol, mesh, self.scales)
+        return _Linearisation(coll.assemble(self.ext, u), u)
 
     def _checkpoint(self, cur: _Point, clock: float) -> None:
         """Keep in the branch what `start_at_checkpoint` needs to go on from `cur` exactly
         as this run would (floats survive JSON exactly), and tell `on_point`."""
         self.branch.checkpoint = {
             "mesh": self.coll.mesh.tolist(), "u": cur.u.tolist(), "tangent": cur.t.tolist(),
-            "chord": cur.lu is not None, "ds": self.steps.ds, "label": self.branch.points[-1].label,
+            "chord": cur.lin is not None,
+            "linearised_at": None if cur.lin is None or cur.lin.u is cur.u else _record(cur.lin),
+            "previous": None if self.previous is None else _record(self.previous),
+            "last_ds": self.last_ds, "ds": self.steps.ds, "label": self.branch.points[-1].label,
             "regular_points": self.n_regular, "rejected_steps": self.steps.rejected,
             "newton_iterations": self.newton_iterations, "jacobian_updates": self.jacobian_updates,
             "nfev": self.ext.nfev, "njev": self.ext.njev, "worst_trivial": self.worst_trivial,
@@ -315,15 +354,15 @@ class _CycleContinuation:
             self.on_point(self.branch)
 
     # --- the end at a Hopf point -------------------------------------------------------
-    def _through_equilibrium(self, a: _Point, b: _Point) -> bool:
-        """From a to b the oscillation went through zero (b's points against a's) or all
-        but vanished."""
-        na, nb = self.coll.nodes(a.u), self.coll.nodes(b.u)
+    def _through_equilibrium(self, a: Array, b: Array) -> bool:
+        """From orbit a to orbit b the oscillation went through zero (b's points against
+        a's) or all but vanished."""
+        na, nb = self.coll.nodes(a), self.coll.nodes(b)
         ab = self.coll.deviation_inner(na, nb)
         return ab <= 0.0 or self.coll.deviation_inner(nb, nb) <= ZERO_AMPLITUDE ** 2 * \
             self.coll.deviation_inner(na, na)
 
-    def _end_at_hopf(self, clock: float, a: _Point, b: _Point) -> CycleBranch:
+    def _end_at_hopf(self, clock: float, a: Array, b: Array) -> CycleBranch:
         il = self.coll.ilam
         try:
             x, lam, eigs, omega = self._hopf_between(a, b)
@@ -331,31 +370,38 @@ class _CycleContinuation:
                 RuntimeError) as exc:
             self.branch.points[-1].label = "MX"
             return self._finish(clock, False, f"the amplitude returned to zero between "
-                                f"{self.branch.parameter} = {a.u[il]:.10g} and {b.u[il]:.10g}, "
+                                f"{self.branch.parameter} = {a[il]:.10g} and {b[il]:.10g}, "
                                 f"but no Hopf point was located there: {exc}", "failure")
         self._append_hopf(x, lam, eigs, omega)
         return self._finish(clock, True, f"the amplitude returned to zero at the Hopf point "
                             f"{self.branch.parameter} = {lam:.10g}", "hopf")
 
-    def _hopf_between(self, a: _Point, b: _Point) -> tuple[Array, float, Array, float]:
-        """The Hopf point of the equilibria near b: where the real part of the eigenvalue
-        nearest 2 pi i / T changes sign (Brent in the parameter; the equilibrium by Newton at
-        each value). The crossing lies beyond a and b (the parameter turns there); a secant
-        through the real parts at a and b predicts it, and the bracket widens until it holds.
-        Returns the equilibrium, the parameter, the eigenvalues there and omega."""
+    def _hopf_between(self, a: Array, b: Array) -> tuple[Array, float, Array, float]:
+        """The Hopf point of the equilibria near orbit b (reached from orbit a): where the real
+        part of the eigenvalue nearest 2 pi i / T changes sign (Brent in the parameter; the
+        equilibrium by Newton at each value). The crossing lies beyond a and b (the parameter
+        turns there); a secant through the real parts at a and b predicts it, and the bracket
+        widens until it holds. Returns the equilibrium, the parameter, the eigenvalues there
+        and omega."""
         coll, il = self.coll, self.coll.ilam
-        target = 2j * np.pi / b.u[coll.iT]
-        at: dict[str, Any] = {"x": coll.mean(coll.nodes(b.u))}
+        target = 2j * np.pi / b[coll.iT]
+        # per parameter value the equilibrium, its eigenvalues and the one nearest target,
+        # kept: Brent evaluates the ends of its bracket again, which must keep their signs
+        # however near zero (a warm start from elsewhere moves the equilibrium a little)
+        found: dict[float, tuple[Array, Array, complex]] = {}
+        guess = [coll.mean(coll.nodes(b))]
 
         def growth(lam: float) -> float:
-            at["x"] = self._equilibrium(at["x"], lam)
-            eigs = np.linalg.eigvals(self.ext.jac_x(at["x"], lam))
-            at.update(lam=lam, eigs=eigs, critical=eigs[np.argmin(np.abs(eigs - target))])
-            return float(at["critical"].real)
+            if lam not in found:
+                x = guess[0] = self._equilibrium(guess[0], lam)
+                eigs = np.linalg.eigvals(self.ext.jac_x(x, lam))
+                found[lam] = (x, eigs, eigs[np.argmin(np.abs(eigs - target))])
+            return float(found[lam][2].real)
 
-        pb, pa = float(b.u[il]), float(a.u[il])
+        pb, pa = float(b[il]), float(a[il])
         if abs(pa - pb) <= 1e-9 * max(1.0, abs(pb)):
             pa = pb + 1e-6 * max(1.0, abs(pb))
+        lam = pb
         gb = growth(pb)
         if gb != 0.0:
             ga = growth(pa)
@@ -363,15 +409,16 @@ class _CycleContinuation:
             for _ in range(40):
                 if growth(pb + step) * gb <= 0.0:
                     scale = max(1.0, abs(pb))
-                    brentq(growth, pb, pb + step, xtol=1e-13 * scale, rtol=4 * np.finfo(float).eps)
+                    lam = brentq(growth, pb, pb + step, xtol=1e-13 * scale,
+                                 rtol=4 * np.finfo(float).eps)
                     break
                 step *= 2.0
             else:
                 raise StepFailure(f"no sign change of the real part of the eigenvalue near "
                                   f"{target:.6g} beyond {self.branch.parameter} = {pb:.10g}")
-        lam = at["lam"]
         growth(lam)  # the equilibrium and eigenvalues at the root itself
-        return at["x"], lam, at["eigs"], abs(float(at["critical"].imag))
+        x, eigs, critical = found[lam]
+        return x, lam, eigs, abs(float(critical.imag))
 
     def _equilibrium(self, x: Array, lam: float) -> Array:
         """Newton on f(x, lam) = 0 from x, steps measured in units of the scales."""
@@ -403,7 +450,8 @@ class _CycleContinuation:
 
     # --- pieces ------------------------------------------------------------------------
     def _remesh(self, pt: _Point) -> _Point:
-        """The point on a mesh adapted to its orbit (which the discretisation now uses)."""
+        """The point on a mesh adapted to its orbit (which the discretisation now uses); its
+        linearisation stays on the old mesh, from which `_chord` carries it over."""
         old = self.coll
         new = Collocation(self.n, old.ntst, old.ncol, old.adapted_mesh(old.nodes(pt.u)),
                           self.scales)
@@ -411,23 +459,24 @@ class _CycleContinuation:
         t = np.concatenate([old.interpolate_to(new, old.nodes(pt.t)).ravel(), pt.t[old.iT:]])
         norm = np.sqrt(new.inner(t, t))
         self.coll = new
-        return _Point(u, t / norm if norm > 0 else t, pt.multipliers, pt.resolved,
-                      pt.stable)  # no lu: new mesh
+        return _Point(u, t / norm if norm > 0 else t, pt.multipliers, pt.resolved, pt.stable,
+                      pt.lin)
 
     def _newton(self, guess: Array, ref: Array, border: Array, c: float,
-                lu: Optional[spla.SuperLU] = None, newton: bool = False
+                lu: Optional[CondensedLU] = None, newton: bool = False
                 ) -> tuple[Array, Evaluation, int]:
         """Solve collocation, periodicity, int <x - ref, ref'> = 0 and border . u = c.
 
         The first iteration uses `lu` (the factorised matrix of the previous point, which
         has the same phase and border rows) or else the Jacobian at the guess. With
         `newton` every later iteration refreshes the Jacobian; without it the matrix is
-        kept (chord) while the residual contracts by CONTRACTION per iteration, and is
-        refreshed at the iterate where it does not. A Jacobian costs f_x at every
+        kept and its steps corrected by Broyden's updates while the residual decreases, and
+        it is refreshed at the iterate where it does not. A Jacobian costs f_x at every
         collocation point (2n evaluations of f each for finite differences, one set of
-        tangent passes for an FMU with directional derivatives), a chord iteration only f. The
-        Jacobian at the solution, which the tangent and the monodromy need, is returned.
-        Steps and residuals are measured with the states in units of the scales."""
+        tangent passes for an FMU with directional derivatives), a chord iteration only f.
+        Returns the solution, the last evaluation there (with the Jacobian only with
+        `newton`) and the iterations. Steps and residuals are measured with the states in
+        units of the scales."""
         coll, opts = self.coll, self.opts.steps
         phase = coll.phase_row(ref)
         phase_rhs = float(phase[: coll.iT] @ ref.ravel())
@@ -444,12 +493,13 @@ class _CycleContinuation:
         core = coll.assemble(self.ext, u, jacobian=lu is None)
         if lu is None:
             lu = self._factor(core, phase, border)
+        scale = coll.unknown_scale
+        broyden = None if newton else _Broyden(lu, scale ** 2)
         r = residual(core)
         r0 = rprev = size(r)
         dprev = np.inf
-        scale = coll.unknown_scale
         for it in range(1, opts.max_newton_iter + 1):
-            du = lu.solve(-r)
+            du = lu.solve(-r) if broyden is None else broyden.step(r)
             if not np.all(np.isfinite(du)):
                 raise StepFailure("singular corrector matrix")
             u = u + du
@@ -463,49 +513,96 @@ class _CycleContinuation:
             at_noise_floor = rprev <= opts.residual_tol and dnorm > STAGNATION * dprev
             if rnorm <= opts.residual_tol and (step or at_noise_floor):
                 self.newton_iterations += it
-                return u, core if newton else coll.assemble(self.ext, u), it
+                return u, core, it
             if rnorm > DIVERGENCE * max(r0, opts.residual_tol):
                 self.newton_iterations += it
                 raise StepFailure(f"corrector diverged (residual {rnorm:.3g})")
             if newton:
                 lu = self._factor(core, phase, border)
-            elif rnorm > CONTRACTION * rprev:  # the chord is too slow: a fresh matrix for it
-                lu = self._factor(coll.assemble(self.ext, u), phase, border)
+            elif rnorm > rprev:  # the updates do not help: a fresh matrix at this iterate
+                broyden = _Broyden(self._factor(coll.assemble(self.ext, u), phase, border),
+                                   scale ** 2)
             rprev, dprev = rnorm, dnorm
         self.newton_iterations += opts.max_newton_iter
         raise StepFailure(f"corrector not converged in {opts.max_newton_iter} iterations "
                           f"(residual {rnorm:.3g})")
 
-    def _factor(self, core: Evaluation, phase: Array, border: Array) -> spla.SuperLU:
+    def _factor(self, core: Evaluation, phase: Array, border: Array) -> CondensedLU:
         self.jacobian_updates += 1
-        return spla.splu(self.coll.bordered(core.jacobian, phase, border))
+        return self.coll.factor(core, phase, border)
 
     def _point(self, u: Array, core: Evaluation, t_ref: Array) -> _Point:
         """Tangent (with the orbit itself as phase reference, as in the next step),
-        multipliers and their resolution of the converged orbit u."""
+        multipliers and their resolution of the converged orbit u; `core` is the last
+        evaluation there, linearised here unless it has the Jacobian."""
         coll = self.coll
+        if core.blocks is None:
+            core = coll.assemble(self.ext, u)
         phase = coll.phase_row(coll.nodes(u))
-        J = coll.bordered(core.jacobian, phase, coll.weighted(t_ref))
+        condensed = CondensedCore(coll, core)
         rhs = np.zeros(coll.size)
         rhs[-1] = 1.0
-        z = spla.splu(J).solve(rhs)  # <t_ref, z> = 1 > 0: oriented along t_ref
+        z = condensed.bordered(phase, coll.weighted(t_ref)).solve(rhs)  # <t_ref, z> = 1 > 0
         z = z / np.sqrt(coll.inner(z, z))
-        mult = np.linalg.eigvals(coll.monodromy(core.blocks))
+        mult = np.linalg.eigvals(condensed.monodromy())
         mult = mult[np.argsort(-np.abs(mult))]
         lam, spurious = unresolved_modes(coll, core.mean_jacobian, u[coll.iT],
                                          self.opts.resolution_tol)
         resolved = resolution(mult, spurious)
         stable = is_stable_cycle(mult[resolved]) and bool(np.all(lam.real < 0))
-        # the first chord matrix of the next step, and of the localisation on this segment
-        lu = spla.splu(coll.bordered(core.jacobian, phase, coll.weighted(z)))
-        return _Point(u, z, mult, resolved, stable, lu)
+        return _Point(u, z, mult, resolved, stable, _Linearisation(core, u))
 
-    def _step(self, cur: _Point, ds: float) -> tuple[_Point, int]:
+    def _correct(self, cur: _Point, ds: float) -> tuple[Array, Evaluation, int]:
+        """The orbit at arclength ds from cur along its tangent (see `_newton`)."""
         coll = self.coll
-        u, core, iterations = self._newton(cur.u + ds * cur.t, coll.nodes(cur.u),
-                                           coll.weighted(cur.t), coll.inner(cur.t, cur.u) + ds,
-                                           cur.lu, newton=not self.opts.chord)
-        return self._point(u, core, cur.t), iterations
+        return self._newton(cur.u + ds * cur.t, coll.nodes(cur.u), coll.weighted(cur.t),
+                            coll.inner(cur.t, cur.u) + ds, self._chord(cur, ds),
+                            newton=not self.opts.chord)
+
+    def _chord(self, cur: _Point, ds: float) -> Optional[CondensedLU]:
+        """The chord matrix of the step of arclength ds from cur: the linearisations at the
+        previous point and at cur extrapolated to the predicted orbit (off by O(ds^2), where
+        cur's own is off by O(ds): on the gear the chord then needs 6 iterations instead of
+        10 to 13), or without a previous point cur's own."""
+        coll = self.coll
+        if cur.lin is None:
+            return None
+        if self.previous is None:
+            return self._own_chord(cur)
+        theta = ds / self.last_ds
+        here, before = self._at_points(cur.lin), self._at_points(self.previous)
+        T = cur.u[coll.iT] + ds * cur.t[coll.iT]
+        predicted = coll.linearisation(T, *(a + theta * (a - b) for a, b in zip(here, before)))
+        return coll.factor(predicted, coll.phase_row(coll.nodes(cur.u)), coll.weighted(cur.t))
+
+    def _own_chord(self, pt: _Point) -> CondensedLU:
+        """[pt's linearisation; phase(pt); <pt's tangent, .>], factorised once."""
+        if pt.lu is None:
+            coll = self.coll
+            core = pt.lin.core
+            if not self._on_this_mesh(pt.lin):
+                core = coll.linearisation(pt.u[coll.iT], *self._at_points(pt.lin))
+            pt.lu = coll.factor(core, coll.phase_row(coll.nodes(pt.u)), coll.weighted(pt.t))
+        return pt.lu
+
+    def _at_points(self, lin: _Linearisation) -> tuple[Array, Array, Array]:
+        """f, f_x and f_lam of a linearisation at the collocation points of the current mesh."""
+        values = (lin.core.f, lin.core.f_x, lin.core.f_lam)
+        if self._on_this_mesh(lin):
+            return values
+        return tuple(self.coll.carry(lin.core.coll, v) for v in values)
+
+    def _on_this_mesh(self, lin: _Linearisation) -> bool:
+        # by value, as a resumed run, whose meshes are new objects, must decide it too
+        return np.array_equal(lin.core.coll.mesh, self.coll.mesh)
+
+    def _secant_angle(self, cur: _Point, u: Array) -> float:
+        """The angle between cur's tangent and the secant from cur to u."""
+        d = u - cur.u
+        norm = np.sqrt(self.coll.inner(d, d))
+        if norm == 0.0:
+            return 0.0
+        return float(np.arccos(np.clip(self.coll.inner(cur.t, d) / norm, -1.0, 1.0)))
 
     def _on_bound(self, cur: _Point, new: _Point, bound: float) -> _Point:
         il = self.coll.ilam
@@ -559,8 +656,8 @@ class _CycleContinuation:
         def solve(s: float) -> _Point:
             if s not in cache:
                 guess = a.u + (s / s_end) * (b.u - a.u)  # secant guess on the segment
-                u, core, _ = self._newton(guess, coll.nodes(a.u), border, c0 + s, a.lu,
-                                          newton=not self.opts.chord)
+                u, core, _ = self._newton(guess, coll.nodes(a.u), border, c0 + s,
+                                          self._own_chord(a), newton=not self.opts.chord)
                 cache[s] = self._point(u, core, a.t)
             return cache[s]
 
@@ -620,6 +717,43 @@ class _CycleContinuation:
             "warnings": list(self.warnings),
         }
         return b
+
+
+class _Broyden:
+    """Broyden's (good) method on a factorised chord matrix H0^-1, as Kelley's brsol: each step
+    is the chord step for the new residual corrected by the rank-one updates of the earlier
+    steps, which are all it keeps (inner products weighted by `weight`). Where the chord
+    contracts slowly the updates learn the few directions in which the matrix is off, and
+    the iteration turns superlinear."""
+
+    def __init__(self, lu: CondensedLU, weight: Array) -> None:
+        self.lu, self.weight = lu, weight
+        self.steps: list[Array] = []
+        self.norms: list[float] = []
+
+    def step(self, r: Array) -> Array:
+        """The step from the iterate with residual r, the last step returned having been taken."""
+        chord = -self.lu.solve(r)
+        z = chord.copy()
+        s, norms = self.steps, self.norms
+        for j in range(len(s) - 1):
+            z += s[j + 1] * (float(self.weight @ (s[j] * z)) / norms[j])
+        if s:
+            denominator = 1.0 - float(self.weight @ (s[-1] * z)) / norms[-1]
+            if abs(denominator) < BROYDEN_BREAKDOWN:  # start again from the chord step
+                s.clear()
+                norms.clear()
+                z = chord
+            else:
+                z = z / denominator
+        s.append(z)
+        norms.append(float(self.weight @ (z * z)))
+        return z
+
+
+def _record(lin: _Linearisation) -> dict[str, list[float]]:
+    """Where a linearisation was taken, for a checkpoint."""
+    return {"mesh": lin.core.coll.mesh.tolist(), "u": lin.u.tolist()}
 
 
 def _resolved(pt: _Point) -> Array:

@@ -7,7 +7,8 @@ on (found by its recorded path, checked by its GUID), with the branch's fixed va
 start values and the branch's parameter as the one parameter. The arclength measures the
 states in units of their nominal values. A family ends where its amplitude returns to zero
 at a Hopf point (often the branch's other one), on the branch's parameter range, when its
-corrector fails, or when its point budget is spent.
+corrector fails, or when its point budget is spent. Given more local jobs than families, a
+family evaluates its collocation points on several FMU instances at once (`Instances`).
 
 Every family is written to cycles_<k>.json (k: the Hopf point's number on the branch) as
 its points are found, atomically, marked `"finished": false` with the checkpoint it can
@@ -18,7 +19,9 @@ parameter over the equilibrium branch (stable solid, unstable dashed).
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass, field, replace
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import ExitStack
+from dataclasses import asdict, dataclass, field, fields, replace
 from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Mapping, Optional, Sequence
@@ -32,10 +35,11 @@ from .analysis import warm_start_deviation
 from .errors import (FmiCallError, FmuError, FmuFileNotFoundError, FmuWorkerError, NonFiniteError,
                      closest_names)
 from .fmi.archive import check_fmu
+from .fmi.fmu import Counters
 from .fmi.isolation import IsolationOptions, open_system
 from .parallel import Parallel, run_tasks
 from .progress import progress_bar
-from .results import save_figure, write_json_atomic
+from .results import save_figure, write_json_atomic, write_text_atomic
 from .resume import load_finished
 
 if TYPE_CHECKING:  # the solver's scipy imports only when a family is computed or drawn
@@ -89,6 +93,7 @@ class Family:
     options: FamilyOptions = FamilyOptions()
     isolate: Optional[bool] = None
     isolation: IsolationOptions = IsolationOptions()
+    instances: int = 1  # FMU instances that evaluate the family's collocation points in parallel
 
 
 @dataclass
@@ -186,6 +191,52 @@ def settings(source: BranchSource, ks: Sequence[int], options: FamilyOptions,
 
 # ---- one family ---------------------------------------------------------------------------
 
+class Instances:
+    """Several instances of one FMU as one System: `f_many` and `linearise_many` (f, f_x and
+    f_p at many points, the bulk of a family's cost) split their points into contiguous
+    runs, one per instance, evaluated in threads (an FMI call, in this process or through an
+    isolated worker's pipe, releases the GIL: on 2 cores two instances of the gear take 0.55
+    to 0.6 of the time of one, benchmarks/cycles.py); each instance warm-starts from its own
+    last point, so the numbers are those of one instance to the FMU's noise (1e-13 relative
+    on the gear). Everything else is the first instance's."""
+
+    def __init__(self, systems: Sequence[Any]) -> None:
+        self.systems = list(systems)
+        self._pool = ThreadPoolExecutor(len(self.systems), thread_name_prefix="fmu-instance")
+
+    def __getattr__(self, name: str) -> Any:
+        systems = self.__dict__.get("systems")
+        if not systems:  # not yet initialised
+            raise AttributeError(name)
+        return getattr(systems[0], name)
+
+    @property
+    def counters(self) -> Counters:
+        return Counters(**{f.name: sum(getattr(s.counters, f.name) for s in self.systems)
+                           for f in fields(Counters)})
+
+    def f_many(self, X: np.ndarray, p: np.ndarray) -> np.ndarray:
+        return np.concatenate(self._split(lambda s, rows: s.f_many(rows, p), X))
+
+    def linearise_many(self, X: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, ...]:
+        def run(system: Any, rows: np.ndarray) -> list[tuple[np.ndarray, ...]]:
+            # one point's f, f_x, f_p together: the FMU's Jacobian cache computes them once
+            return [(system.f(x, p), system.jac_x(x, p), system.jac_p(x, p)) for x in rows]
+
+        at_points = [a for part in self._split(run, X) for a in part]
+        return tuple(np.array([a[k] for a in at_points]) for k in range(3))
+
+    def _split(self, task: Any, X: np.ndarray) -> list[Any]:
+        runs = [rows for rows in np.array_split(np.asarray(X, dtype=float), len(self.systems))
+                if len(rows)]
+        return [f.result() for f in [self._pool.submit(task, s, rows)
+                                     for s, rows in zip(self.systems, runs)]]
+
+    def close(self) -> None:
+        """Wait for the running evaluations (before the instances are freed)."""
+        self._pool.shutdown(wait=True)
+
+
 def cycle_options(family: Family, nominals: np.ndarray, residual_floor: float) -> CycleOptions:
     """Steps scaled to the parameter range (the largest) and to the nominal states (the
     first ones, 5 % of them); the corrector's residual above the FMU's own noise; chord
@@ -249,8 +300,15 @@ def run_family(family: Family, resume: bool = False, progress: bool = False) -> 
     if earlier is not None and earlier.get("finished"):
         return CycleBranch.from_dict(earlier)
     start = {**family.fixed, family.parameter: family.hopf_p}
-    with open_system(family.fmu, [family.parameter], start, isolate=family.isolate,
-                     options=family.isolation) as system:
+    with ExitStack() as stack:
+        opened = [stack.enter_context(open_system(family.fmu, [family.parameter], start,
+                                                  isolate=family.isolate,
+                                                  options=family.isolation))
+                  for _ in range(family.instances)]
+        system = opened[0]
+        if len(opened) > 1:
+            system = Instances(opened)
+            stack.callback(system.close)  # first on exit: no evaluation outlives its instance
         x, p = np.array(family.hopf_x), np.array([family.hopf_p])
         if earlier is None:
             floor = residual_floor(system, x, p, 2 * np.pi / family.omega)
@@ -262,8 +320,11 @@ def run_family(family: Family, resume: bool = False, progress: bool = False) -> 
                            desc=f"cycles from HB {family.k} ({where})")
 
         def write(cycles: CycleBranch) -> None:
-            write_json_atomic(path, family_document(family, cycles, options,
-                                                    system.counters.as_dict()), overwrite=True)
+            # compact while the family grows (json's C encoder: 0.01 s a point on the gear,
+            # where the indented document of 48 points took 0.25 s); indented when it ends
+            doc = family_document(family, cycles, options, system.counters.as_dict())
+            write_text_atomic(path, json.dumps(doc, allow_nan=False, default=_listed) + "\n",
+                              overwrite=True)
             bar.n = len(cycles.points)
             bar.refresh()
 
@@ -273,8 +334,14 @@ def run_family(family: Family, resume: bool = False, progress: bool = False) -> 
                                        on_point=write)
             else:
                 cycles = continue_cycles(system, x, p, family.omega, options, on_point=write)
-        write(cycles)
+        write_json_atomic(path, family_document(family, cycles, options,
+                                                system.counters.as_dict()), overwrite=True)
     return cycles
+
+
+def _listed(value: Any) -> Any:
+    """json's fallback for numpy values."""
+    return value.tolist()
 
 
 def family_task(family: Family, resume: bool = False,
@@ -297,9 +364,14 @@ class CyclesRun:
 
 def run_cycles(todo: Sequence[Family], resume: bool = False, parallel: Parallel = Parallel(),
                progress: bool = False) -> CyclesRun:
-    """Every family of `todo`, in this process or in parallel (each opens its own FMU)."""
+    """Every family of `todo`, in this process or in parallel (each opens its own FMU); with
+    more local jobs than families, each family spreads its points over jobs // families FMU
+    instances of its own."""
     result = CyclesRun()
-    one_by_one = parallel.jobs == 1 and parallel.scheduler is None
+    if parallel.scheduler is None and todo:
+        todo = [replace(family, instances=max(1, parallel.jobs // len(todo))) for family in todo]
+    # as run_tasks: a single family, or one job, runs here and shows its points' progress
+    one_by_one = parallel.scheduler is None and (parallel.jobs == 1 or len(todo) == 1)
 
     def done(i: int, outcome: CycleBranch | dict[str, str]) -> None:
         if isinstance(outcome, dict):

@@ -1,0 +1,126 @@
+"""Cost of `fmubif cycles`: the gear's 20 kN family (issue 20's speed target), and a 3-state
+FMU's family for contrast.
+
+NoseGear (66 states, the study's 20 kN leaking-damper branch): the family from its lower Hopf
+point, the first POINTS points (V 6.02 to about 8.5 m/s, the steps growing from 0.05 to the
+largest; the whole family has 41), on the default mesh (20 intervals of 4 collocation points), with one FMU instance
+and with two (what `--jobs 2` gives a single family: its collocation points split between
+two instances evaluated in threads), in interleaved rounds so that both see the same load;
+and the linearisation of one orbit (f, f_x and f_V at its 80 collocation points, the bulk of
+a step's cost), likewise. A Jacobian here is one collocation point's f_x (the counts of the
+family's diagnostics). TrailingWheel (3 states, c3 = 1): the family between its two Hopf
+points on 50 intervals of 4 points, the issue's small vendor-style case, per point.
+
+Not a test: the times vary with the load of the machine (2 cores, shared), the ratios are
+measured side by side, the counts are exact.
+"""
+from __future__ import annotations
+
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from continuation.collocation import Collocation, linearise
+from continuation.system import ExtendedSystem
+from harness.cli import main
+from harness.cycles import Family, FamilyOptions, Instances, families, read_branch, run_family
+from harness.fmi.isolation import open_system
+
+from .models import benchmark_fmu
+from .table import Row
+
+POINTS = 12
+ROUNDS = 2
+INSTANCES = (1, 2)
+
+
+def run() -> list[Row]:
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        return gear(folder) + trailing_wheel(folder)
+
+
+def branch(folder: Path, model: str, values: dict[str, float]) -> Path:
+    """The model's branch in V from 1 to 80 m/s, by `fmubif continue`."""
+    out = folder / f"{model}-branch"
+    settings = [arg for k, v in values.items() for arg in ("--set", f"{k}={v}")]
+    assert main(["--quiet", "continue", str(benchmark_fmu(model)), "--param", "V", "--start", "1",
+                 "--stop", "80", *settings, "--out", str(out)]) == 0
+    return out
+
+
+def gear(folder: Path) -> list[Row]:
+    source = read_branch(branch(folder, "NoseGear", {"Fz": 20000.0, "damper_scale": 0.03}))
+    family = families(source, [1], folder, FamilyOptions(points=POINTS))[0]
+    seconds: dict[int, list[float]] = {n: [] for n in INSTANCES}
+    for r in range(ROUNDS):
+        for n in INSTANCES:
+            start = time.perf_counter()
+            cycles = run_family(replace(family, instances=n, out=folder / f"gear-{n}-{r}"))
+            seconds[n].append(time.perf_counter() - start)
+    d = cycles.diagnostics
+    points = len(cycles.points) - 1  # the Hopf point is no step
+    note = (f"{points} points to V = {cycles.points[-1].p:.3g}, {d['njev']} Jacobians, "
+            f"{d['newton_iterations']} corrector iterations, {d['jacobian_updates']} chord "
+            f"matrices from a fresh Jacobian; median of {ROUNDS} rounds")
+    ratio = float(np.median(np.array(seconds[1]) / np.array(seconds[2])))
+    rows = [Row(f"NoseGear: cycles from HB 1, {points} points, {n} FMU instance{'s' * (n > 1)}",
+                float(np.median(seconds[n])), "s",
+                f"{np.median(seconds[n]) / points:.2f} s a point" + (f"; {note}" if n == 1 else ""))
+            for n in INSTANCES]
+    rows.append(Row("NoseGear: cycles speed-up with 2 FMU instances", ratio, "ratio",
+                    "median of per-round ratios"))
+    return rows + orbit_linearisation(family)
+
+
+def orbit_linearisation(family: Family) -> list[Row]:
+    """f, f_x, f_V at the 80 collocation points of an orbit near the Hopf point (the equilibrium
+    and 2 % of the nominals along a sinusoid), one instance against two, interleaved."""
+    start = {**family.fixed, family.parameter: family.hopf_p}
+    with open_system(family.fmu, [family.parameter], start) as a, \
+            open_system(family.fmu, [family.parameter], start) as b:
+        pair = Instances([a, b])
+        try:
+            coll = Collocation(a.n, 20, 4, scales=a.nominals)
+            s = (coll.mesh[:-1, None] + coll.h[:, None] * coll.zc[None, :]).ravel()
+            X = np.array(family.hopf_x) + 0.02 * a.nominals * np.sin(2 * np.pi * s)[:, None]
+            systems = {1: ExtendedSystem(a, np.array([family.hopf_p]), 0),
+                       2: ExtendedSystem(pair, np.array([family.hopf_p]), 0)}
+            seconds: dict[int, list[float]] = {n: [] for n in INSTANCES}
+            for _ in range(5):
+                for n, ext in systems.items():
+                    t0 = time.perf_counter()
+                    linearise(ext, X, family.hopf_p)
+                    seconds[n].append(time.perf_counter() - t0)
+        finally:
+            pair.close()
+    rows = [Row(f"NoseGear: f, f_x, f_V at an orbit's {len(X)} collocation points, {n} instance{'s' * (n > 1)}",
+                1e3 * float(np.median(seconds[n])), "ms",
+                f"{1e3 * np.median(seconds[n]) / len(X):.1f} ms a collocation point; median of 5")
+            for n in INSTANCES]
+    rows.append(Row("NoseGear: linearisation speed-up with 2 FMU instances",
+                    float(np.median(np.array(seconds[1]) / np.array(seconds[2]))), "ratio",
+                    "median of per-round ratios"))
+    return rows
+
+
+def trailing_wheel(folder: Path) -> list[Row]:
+    source = read_branch(branch(folder, "TrailingWheel", {"c3": 1.0}))
+    family = families(source, [1], folder / "tw", FamilyOptions(ntst=50, ncol=4))[0]
+    start = time.perf_counter()
+    cycles = run_family(family)
+    seconds = time.perf_counter() - start
+    points = len(cycles.points)
+    d = cycles.diagnostics
+    return [Row("TrailingWheel: cycles HB 1 to HB 2, 50 intervals x 4 points", seconds, "s",
+                f"{points} points, {1e3 * seconds / points:.0f} ms a point (issue 20: a native code "
+                f"0.4 ms); {d['njev']} Jacobians, {d['nfev']} f; ends: {d['end']}")]
+
+
+if __name__ == "__main__":
+    from .table import markdown
+
+    print(markdown(run()))
