@@ -135,9 +135,11 @@ def _mark_curve_points(ax: "Axes", curve: "Curve", x: str, y: str) -> None:
 
 
 def plot_cycle_amplitude(cycle_branch: "CycleBranch", state: str | int,
-                         ax: Optional["Axes"] = None, color: str = "tab:blue") -> "Axes":
+                         ax: Optional["Axes"] = None, color: str = "tab:blue",
+                         scale: float = 1.0) -> "Axes":
     """Amplitude of `state` (name or index) against the parameter on `ax` (a new figure's
-    axes if None): stable orbits solid, unstable dashed, special points labelled."""
+    axes if None), times `scale` (a unit conversion): stable orbits solid, unstable dashed,
+    special points labelled."""
     if ax is None:
         from matplotlib.figure import Figure  # no pyplot: safe without a display
         ax = Figure().add_subplot()
@@ -148,7 +150,7 @@ def plot_cycle_amplitude(cycle_branch: "CycleBranch", state: str | int,
         i = names.index(state)
     else:
         i = int(state)
-    draw_styled(ax, cycle_branch.p, cycle_branch.amplitude[:, i], cycle_branch.stable,
+    draw_styled(ax, cycle_branch.p, scale * cycle_branch.amplitude[:, i], cycle_branch.stable,
                 [pt.label for pt in cycle_branch.points], color, _CYCLE_MARKERS)
     ax.set_xlabel(cycle_branch.parameter)
     ax.set_ylabel(f"amplitude of {names[i]}")

@@ -29,7 +29,6 @@ from typing import TYPE_CHECKING, Any, Mapping, Optional, Sequence
 import numpy as np
 
 from continuation import Branch
-from continuation.plot import draw_styled
 
 from .analysis import warm_start_deviation
 from .errors import (FmiCallError, FmuError, FmuFileNotFoundError, FmuWorkerError, NonFiniteError,
@@ -271,7 +270,11 @@ def family_document(family: Family, cycles: CycleBranch, options: CycleOptions,
     it has ended, the continuation's options (a resumed family goes on with them) and the
     FMU calls of this run."""
     hopf = {"index": family.k, "p": family.hopf_p, "omega": family.omega}
-    return {**cycles.to_dict(), "fmu": dict(family.fmu_record), "hopf": hopf,
+    doc = cycles.to_dict()
+    # the FMU is opened with the family's parameter alone, so the continuation knows none of
+    # the branch's fixed values: they are the start values the FMU was given
+    doc["fixed"] = {**{k: float(v) for k, v in family.fixed.items()}, **doc["fixed"]}
+    return {**doc, "fmu": dict(family.fmu_record), "hopf": hopf,
             "finished": cycles.checkpoint is None, "options": asdict(options),
             "calls": dict(calls)}
 
@@ -334,8 +337,9 @@ def run_family(family: Family, resume: bool = False, progress: bool = False) -> 
                                        on_point=write)
             else:
                 cycles = continue_cycles(system, x, p, family.omega, options, on_point=write)
-        write_json_atomic(path, family_document(family, cycles, options,
-                                                system.counters.as_dict()), overwrite=True)
+        doc = family_document(family, cycles, options, system.counters.as_dict())
+        write_json_atomic(path, doc, overwrite=True)
+    cycles.fixed = doc["fixed"]
     return cycles
 
 
@@ -386,31 +390,13 @@ def run_cycles(todo: Sequence[Family], resume: bool = False, parallel: Parallel 
 
 # ---- the figure ------------------------------------------------------------------------------
 
-def cycles_figure(branch: Branch, cycles: Mapping[int, CycleBranch], state: str) -> Any:
-    """The classic bifurcation diagram: the amplitude of `state` against the parameter, the
-    equilibria at zero (stable solid, unstable dashed, Hopf points marked), every family of
-    cycles above them (stable solid, unstable dashed, special points labelled)."""
-    from matplotlib.figure import Figure
-
-    from continuation import plot_cycle_amplitude
-
-    ax = Figure(figsize=(7, 4.5)).add_subplot()
-    draw_styled(ax, branch.p, np.zeros(len(branch.points)), branch.stable,
-                [pt.label if pt.label == "HB" else None for pt in branch.points], "k")
-    colors = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown")
-    for i, (k, family) in enumerate(sorted(cycles.items())):
-        plot_cycle_amplitude(family, state, ax=ax, color=colors[i % len(colors)])
-    fixed = ", ".join(f"{k} = {v:g}" for k, v in branch.fixed.items())
-    ax.set_title(f"limit cycles in {branch.parameter}" + (f"; {fixed}" if fixed else ""))
-    ax.set_xlabel(branch.parameter)
-    ax.set_ylabel(f"amplitude of {state}")
-    ax.grid(True, alpha=0.3)
-    return ax.figure
-
-
 def write_figure(source: BranchSource, cycles: Mapping[int, CycleBranch], state: str,
                  out: Path, overwrite: bool = False) -> list[Path]:
-    return save_figure(cycles_figure(source.branch, cycles, state), Path(out) / FIGURE, overwrite)
+    """cycles.png (`plots.cycles_figure`) of the families in `out`."""
+    from .plots import cycles_figure
+
+    figure = cycles_figure(source.branch, cycles, state, source.doc.get("units") or {})
+    return save_figure(figure, Path(out) / FIGURE, overwrite)
 
 
 def ended_early(cycles: CycleBranch) -> bool:

@@ -24,6 +24,7 @@ from continuation import Branch, plot_branch
 from continuation.plot import branch_values, draw_styled
 
 from .results import save_figure
+from .resume import MANIFEST
 
 if TYPE_CHECKING:
     from continuation import CycleBranch
@@ -136,6 +137,51 @@ def amplitude_map_figure(sweep: Doc, families: Mapping[float, Sequence["CycleBra
     ax.set_title("limit-cycle amplitude: stable dots, unstable crosses")
     ax.grid(True, alpha=0.3)
     return ax.figure
+
+
+def cycles_figure(branch: Branch, cycles: Mapping[int, "CycleBranch"], state: str,
+                  units: Mapping[str, str] = {}) -> Any:
+    """The classic bifurcation diagram: the amplitude of `state` against the parameter, the
+    equilibria at zero (stable solid, unstable dashed, Hopf points marked), every family of
+    cycles above them (stable solid, unstable dashed, special points labelled). `units`: the
+    branch's (angles drawn in degrees)."""
+    from continuation import plot_cycle_amplitude
+
+    label, scale = axis(units, state)
+    ax = _figure((7, 4.5)).add_subplot()
+    draw_styled(ax, branch.p, np.zeros(len(branch.points)), branch.stable,
+                [pt.label if pt.label == "HB" else None for pt in branch.points], "k")
+    colors = ("tab:blue", *CYCLE_COLORS)
+    for i, (k, family) in enumerate(sorted(cycles.items())):
+        plot_cycle_amplitude(family, state, ax=ax, color=colors[i % len(colors)], scale=scale)
+    fixed = ", ".join(f"{k} = {v:g}" for k, v in branch.fixed.items())
+    ax.set_title(f"limit cycles in {branch.parameter}" + (f"; {fixed}" if fixed else ""))
+    ax.set_xlabel(unit_label(units, branch.parameter))
+    ax.set_ylabel(f"amplitude of {label}")
+    ax.grid(True, alpha=0.3)
+    return ax.figure
+
+
+def _cycles_folder_figure(folder: Path) -> Optional[Any]:
+    """cycles.png of a `fmubif cycles` folder (its manifest names the branch the families
+    were born on), of the branch's plotted state where it is a state, else the first state;
+    None for any other folder."""
+    manifest = folder / MANIFEST
+    if not manifest.exists():
+        return None
+    doc = json.loads(manifest.read_text(encoding="utf-8"))
+    if doc.get("command") != "cycles":
+        return None
+    branch_file = Path(doc["settings"]["branch"])
+    if not branch_file.exists():
+        raise FileNotFoundError(f"{manifest}: the branch of these cycles, {branch_file}, is not "
+                                "there to draw cycles.png over")
+    record = json.loads(branch_file.read_text(encoding="utf-8"))
+    branch = Branch.from_dict(record)
+    state = record.get("plot_state")
+    state = state if state in branch.state_names else branch.state_names[0]
+    return cycles_figure(branch, dict(enumerate(read_families(folder))), state,
+                         record.get("units") or {})
 
 
 def unstable_intervals(branch: Doc) -> list[tuple[float, float]]:
@@ -387,6 +433,9 @@ def figures(folder: Path) -> dict[str, Any]:
                                                         branch.get("units") or {})
     if verify is not None:
         out["verify"] = verify_figure(verify)
+    cycles = _cycles_folder_figure(folder)
+    if cycles is not None:
+        out["cycles"] = cycles
     return out
 
 
@@ -413,7 +462,8 @@ def draw_all(folder: Path, names: Sequence[str] = (), overwrite: bool = True) ->
     of `results.figure_formats`."""
     found = figures(folder)
     if not found:
-        raise FileNotFoundError(f"{folder}: no branch.json, sweep.json or verify.json to plot")
+        raise FileNotFoundError(f"{folder}: no branch.json, sweep.json, verify.json or "
+                                "cycles_<k>.json (with its manifest.json) to plot")
     written: list[Path] = []
     for name, fig in found.items():
         if not names or name in names:

@@ -50,7 +50,7 @@ def column(doc: dict, key: str, state: str = "psi") -> np.ndarray:
     return np.array([pt[key][state] for pt in doc["points"]])
 
 
-def test_each_family_runs_from_its_hopf_point_to_the_other(cycles_dir: Path,
+def test_each_family_runs_from_its_hopf_point_to_the_other(branch_dir: Path, cycles_dir: Path,
                                                            trailing_wheel) -> None:
     """Family 1 leaves V1 and ends where its amplitude returns to zero, at V2 (and family 2
     the other way), the end located to 1e-6 relative of the closed-form critical speeds (the
@@ -60,6 +60,9 @@ def test_each_family_runs_from_its_hopf_point_to_the_other(cycles_dir: Path,
         doc = family(cycles_dir, k)
         assert doc["schema"] == "fmubif.cycles/1" and doc["finished"] is True
         assert doc["fmu"]["model_name"] == "TrailingWheel" and doc["hopf"]["index"] == k
+        # the branch's fixed values (the FMU's start values), not only the family's parameter
+        branch_fixed = json.loads((branch_dir / "branch.json").read_text())["fixed"]
+        assert doc["fixed"] == branch_fixed and branch_fixed["c3"] == 1.0
         assert doc["diagnostics"]["success"] and doc["diagnostics"]["end"] == "hopf"
         first, last = doc["points"][0], doc["points"][-1]
         assert first["label"] == last["label"] == "HB"
@@ -74,6 +77,22 @@ def test_each_family_runs_from_its_hopf_point_to_the_other(cycles_dir: Path,
         p = np.array([pt["p"] for pt in doc["points"]])
         assert np.all(np.diff(p) * np.sign(end - start) > 0)  # never turning back
     assert (cycles_dir / "cycles.png").stat().st_size > 10_000
+
+
+def test_plot_redraws_the_figure_from_the_files_in_degrees(cycles_dir: Path) -> None:
+    """`fmubif plot` on a cycles folder draws cycles.png again (the branch found through the
+    folder's manifest); psi is in rad, so the amplitudes are drawn in degrees, and the axes
+    carry the units of the model description."""
+    from harness.plots import figures
+
+    (cycles_dir / "cycles.png").unlink()
+    assert main(["--quiet", "plot", str(cycles_dir)]) == 0
+    assert (cycles_dir / "cycles.png").stat().st_size > 10_000
+    ax = figures(cycles_dir)["cycles"].axes[0]
+    assert ax.get_xlabel() == "V (m/s)" and ax.get_ylabel() == "amplitude of psi (deg)"
+    drawn = max(float(np.max(line.get_ydata(), initial=0.0)) for line in ax.get_lines())
+    largest = max(column(family(cycles_dir, k), "amplitude").max() for k in (1, 2))
+    assert drawn == pytest.approx(np.degrees(largest), rel=1e-12)
 
 
 def test_periods_at_the_hopf_points(cycles_dir: Path, trailing_wheel) -> None:

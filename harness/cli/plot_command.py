@@ -9,8 +9,8 @@ from .command import Command
 
 
 def add_plot_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("folder", type=Path, help="a result folder of continue, sweep, verify or "
-                        "study (branch.json, sweep.json, verify.json)")
+    parser.add_argument("folder", type=Path, help="a result folder of continue, sweep, verify, cycles "
+                        "or study (branch.json, sweep.json, verify.json, cycles_<k>.json)")
 
 
 def run_plot(args: argparse.Namespace) -> int:
