@@ -110,8 +110,11 @@ class CurveSystem:
             dn[index] -= h
             f_a[:, k] = (self.ext.f_at(x, up) - self.ext.f_at(x, dn)) / (up[index] - dn[index])
             up[index], dn[index] = p[index] + hs, p[index] - hs
-            for column, v in zip(jv_a, vs):
-                column[:, k] = (self.jv(x, up, v) - self.jv(x, dn, v)) / (up[index] - dn[index])
+            # every v at up, then every v at dn: one f_x at each (ExtendedSystem keeps the last)
+            above = [self.jv(x, up, v) for v in vs]
+            below = [self.jv(x, dn, v) for v in vs]
+            for column, a, b in zip(jv_a, above, below):
+                column[:, k] = (a - b) / (up[index] - dn[index])
         return f_a, jv_a
 
 

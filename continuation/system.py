@@ -99,6 +99,9 @@ class ExtendedSystem:
         self.njev = 0
         self.has_jac_x = callable(getattr(system, "jac_x", None))
         self._has_jac_p = callable(getattr(system, "jac_p", None))
+        # the last f_x, by its (x, p): the defining systems of Hopf curves ask for f_x v and
+        # f_x w at one point, and an FMU's Jacobian costs tens of f (19 ms on the gear)
+        self._last_jacobian: Optional[tuple[bytes, Array]] = None
 
     def params(self, lam: float) -> Array:
         p = self.p0.copy()
@@ -134,7 +137,17 @@ class ExtendedSystem:
         return self._call("f_many", fun, X, self.params(lam), X.shape)
 
     def jac_x_at(self, x: Array, p: Array) -> Array:
-        """f_x(x, p): the system's own, or central differences of f."""
+        """f_x(x, p): the system's own, or central differences of f; computed once for
+        repeated requests at the same (x, p) (read-only: the caller copies to change it)."""
+        key = np.asarray(x, dtype=float).tobytes() + np.asarray(p, dtype=float).tobytes()
+        if self._last_jacobian is not None and self._last_jacobian[0] == key:
+            return self._last_jacobian[1]
+        J = np.array(self._jac_x_at(x, p))  # our own copy: a system may reuse its buffer
+        J.flags.writeable = False
+        self._last_jacobian = (key, J)
+        return J
+
+    def _jac_x_at(self, x: Array, p: Array) -> Array:
         self.njev += 1
         if self.has_jac_x:
             return self._call("jac_x", self.system.jac_x, x, p, (self.n, self.n))
