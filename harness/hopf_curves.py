@@ -9,6 +9,8 @@ units would step in the load or the frequency alone (hundreds of points short of
 """
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
@@ -80,10 +82,37 @@ def _options(names: tuple[str, str], curves: CurveRequest, direction: int, steps
                             omega_scale=abs(omega))
 
 
-def hopf_curves(request: BranchRequest, sweep: SweepRun,
-                curves: CurveRequest) -> tuple[list[HopfCurve], list[dict[str, Any]]]:
+def _halves(request: BranchRequest, names: tuple[str, str], values: dict[str, float],
+            hopf: Any, curves: CurveRequest, jobs: int) -> list[HopfCurve]:
+    """The two halves of the curve through `hopf`, continued away from it in opposite
+    directions; with two jobs at once, each on an FMU instance of its own in a thread (an
+    FMI call releases the GIL, and the FMU's Jacobians are most of a curve's cost)."""
+    x, p = np.asarray(hopf.x), np.array([values[n] for n in names])
+    with ExitStack() as stack:
+        systems = [stack.enter_context(open_system(request.fmu, list(names), values,
+                                                   isolate=request.isolate,
+                                                   options=request.isolation))
+                   for _ in range(2 if jobs > 1 else 1)]
+        # the eigenvector rows are of the size of |J|: hold them to round-off of that
+        scale = float(np.linalg.norm(systems[0].jac_x(x, p), np.inf))
+        steps = Steps(ds=curves.ds, ds_max=curves.ds_max, max_points=curves.max_points,
+                      residual_tol=max(Steps.residual_tol, 1e-12 * scale))
+
+        def half(system: Any, direction: int) -> HopfCurve:
+            return continue_hopf(system, x, p, float(hopf.omega),
+                                 _options(names, curves, direction, steps, hopf.omega))
+
+        if len(systems) == 1:
+            return [half(systems[0], direction) for direction in (-1, 1)]
+        with ThreadPoolExecutor(2, thread_name_prefix="hopf-curve") as pool:
+            return list(pool.map(half, systems, (-1, 1)))
+
+
+def hopf_curves(request: BranchRequest, sweep: SweepRun, curves: CurveRequest,
+                jobs: int = 1) -> tuple[list[HopfCurve], list[dict[str, Any]]]:
     """A Hopf curve through every Hopf point of the sweep not yet on a curve, and the Hopf
-    points from which no curve could be started (with the corrector's message)."""
+    points from which no curve could be started (with the corrector's message). With
+    `jobs` > 1 the two halves of each curve are continued at the same time."""
     names = (sweep.parameter, sweep.across)
     span = np.array([hi - lo for lo, hi in curves.bounds])
     found: list[HopfCurve] = []
@@ -95,15 +124,7 @@ def hopf_curves(request: BranchRequest, sweep: SweepRun,
             if any(_distance(c, p, names, span) < curves.covered for c in found):
                 continue
             values = {**request.values, sweep.across: level, sweep.parameter: hopf.p}
-            with open_system(request.fmu, list(names), values, isolate=request.isolate,
-                             options=request.isolation) as system:
-                # the eigenvector rows are of the size of |J|: hold them to round-off of that
-                scale = float(np.linalg.norm(system.jac_x(np.asarray(hopf.x), p), np.inf))
-                steps = Steps(ds=curves.ds, ds_max=curves.ds_max, max_points=curves.max_points,
-                              residual_tol=max(Steps.residual_tol, 1e-12 * scale))
-                halves = [continue_hopf(system, np.asarray(hopf.x), p, float(hopf.omega),
-                                        _options(names, curves, direction, steps, hopf.omega))
-                          for direction in (-1, 1)]
+            halves = _halves(request, names, values, hopf, curves, jobs)
             if not any(h.points for h in halves):
                 failed.append({sweep.parameter: hopf.p, sweep.across: level,
                                "error": "; ".join(h.message for h in halves)})

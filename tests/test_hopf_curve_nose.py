@@ -162,3 +162,22 @@ def test_sweep_curve_through_the_nose(trailing_wheel_fmu: Path, tmp_path: Path,
 def test_scales_must_be_positive(bad: dict) -> None:
     with pytest.raises(ValueError):
         HopfCurveOptions(**bad)
+
+
+def test_two_jobs_continue_both_halves_at_once(trailing_wheel_fmu: Path, trailing_wheel) -> None:
+    """With two jobs each half of a curve runs on an FMU instance of its own, in a thread: the
+    same curve (the same steps from the same start, to the FMU's round-off) through the nose,
+    on the closed form."""
+    from harness.analysis import BranchRequest, run_sweep
+    from harness.hopf_curves import hopf_curves
+
+    request = BranchRequest(trailing_wheel_fmu, "V", 1.0, 80.0, {"c3": 1.0})
+    sweep = run_sweep(request, "c", [4.0, 14.0])  # no Hopf point at 14, above the nose
+    box = CurveRequest(bounds=((1.0, 80.0), (4.0, 14.0)))
+    (one,), _ = hopf_curves(request, sweep, box, jobs=1)
+    (two,), _ = hopf_curves(request, sweep, box, jobs=2)
+    assert len(two.points) == len(one.points) and two.message == one.message
+    for name in ("V", "c"):
+        np.testing.assert_allclose(two.param(name), one.param(name), rtol=1e-12, atol=0)
+    q = trailing_wheel.params()
+    np.testing.assert_allclose(two.param("c"), c_on_curve(q, two.param("V")), rtol=CURVE_REL)
