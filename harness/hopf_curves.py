@@ -82,6 +82,15 @@ def _options(names: tuple[str, str], curves: CurveRequest, direction: int, steps
                             omega_scale=abs(omega))
 
 
+def _steps(system: Any, x: np.ndarray, p: np.ndarray, curves: CurveRequest,
+           points: int) -> Steps:
+    """The curve's steps, its residual held to round-off of |f_x| (the size of the
+    eigenvector rows of the defining system)."""
+    scale = float(np.linalg.norm(system.jac_x(x, p), np.inf))
+    return Steps(ds=curves.ds, ds_max=curves.ds_max, max_points=points,
+                 residual_tol=max(Steps.residual_tol, 1e-12 * scale))
+
+
 def _halves(request: BranchRequest, names: tuple[str, str], values: dict[str, float],
             hopf: Any, curves: CurveRequest, jobs: int) -> list[HopfCurve]:
     """The two halves of the curve through `hopf`, continued away from it in opposite
@@ -93,10 +102,7 @@ def _halves(request: BranchRequest, names: tuple[str, str], values: dict[str, fl
                                                    isolate=request.isolate,
                                                    options=request.isolation))
                    for _ in range(2 if jobs > 1 else 1)]
-        # the eigenvector rows are of the size of |J|: hold them to round-off of that
-        scale = float(np.linalg.norm(systems[0].jac_x(x, p), np.inf))
-        steps = Steps(ds=curves.ds, ds_max=curves.ds_max, max_points=curves.max_points,
-                      residual_tol=max(Steps.residual_tol, 1e-12 * scale))
+        steps = _steps(systems[0], x, p, curves, curves.max_points)
 
         def half(system: Any, direction: int) -> HopfCurve:
             return continue_hopf(system, x, p, float(hopf.omega),
@@ -134,6 +140,60 @@ def hopf_curves(request: BranchRequest, sweep: SweepRun, curves: CurveRequest,
             curve.fixed = {k: v for k, v in request.values.items() if k not in names}
             found.append(curve)
     return found, failed
+
+
+def _crossings(curve: HopfCurve, names: Sequence[str], level: float) -> list[tuple[Any, Any, float]]:
+    """The segments (a, b, fraction from a) where the curve passes the level of names[1]."""
+    a2 = curve.param(names[1]) - level
+    return [(curve.points[i], curve.points[i + 1], float(a2[i] / (a2[i] - a2[i + 1])))
+            for i in range(len(a2) - 1) if a2[i] == 0.0 or a2[i] * a2[i + 1] < 0.0]
+
+
+def on_curves(request: BranchRequest, sweep: SweepRun, curves: Sequence[HopfCurve],
+              bounds: tuple[tuple[float, float], tuple[float, float]]) -> list[dict[str, Any]]:
+    """How far each Hopf point of the sweep lies from the curves, in units of the range of the
+    first parameter: the curve's own crossing of the point's level, interpolated between the
+    two curve points around it and corrected on the Hopf defining system with the level fixed
+    (the polyline alone sags by ~ds^2 between points), against the Hopf point that the branch
+    located by Brent's method on its eigenvalues: two methods, one boundary. The nearest
+    crossing counts; a point with none in reach gets distance None."""
+    names = (sweep.parameter, sweep.across)
+    span = bounds[0][1] - bounds[0][0]
+    out = []
+    for run in sweep.runs:
+        level = run.branch.fixed[sweep.across]
+        for hopf in run.branch.special_of("HB"):
+            found = [(abs(a.params[names[0]] + t * (b.params[names[0]] - a.params[names[0]])
+                          - hopf.p), a, b, t)
+                     for curve in curves for a, b, t in _crossings(curve, names, level)]
+            row: dict[str, Any] = {names[0]: hopf.p, names[1]: level, "distance": None}
+            if found:
+                _, a, b, t = min(found, key=lambda f: f[0])
+                row.update(_corrected_crossing(request, names, level, a, b, t, bounds))
+                if row.get("on_curve") is not None:
+                    row["distance"] = abs(row["on_curve"] - hopf.p) / span
+            out.append(row)
+    return out
+
+
+def _corrected_crossing(request: BranchRequest, names: Sequence[str], level: float, a: Any, b: Any,
+                        t: float, bounds: tuple[tuple[float, float], tuple[float, float]]
+                        ) -> dict[str, Any]:
+    """The Hopf point of the curve at the level, from the interpolation between a and b (the
+    start of a curve: corrected with the second parameter fixed, the eigenvector found again)."""
+    v = a.params[names[0]] + t * (b.params[names[0]] - a.params[names[0]])
+    x = (1 - t) * a.x + t * b.x
+    omega = (1 - t) * a.omega + t * b.omega
+    values = {**request.values, names[0]: v, names[1]: level}
+    with open_system(request.fmu, list(names), values, isolate=request.isolate,
+                     options=request.isolation) as system:
+        p = np.array([v, level])
+        curves = CurveRequest(bounds=bounds)
+        options = _options(tuple(names), curves, 1, _steps(system, x, p, curves, 1), omega)
+        start = continue_hopf(system, x, p, omega, options)
+    if not start.points:
+        return {"on_curve": None, "error": start.message}
+    return {"on_curve": start.points[0].params[names[0]]}
 
 
 def curve_figure(sweep_doc: dict, curves: Sequence[HopfCurve]) -> Any:

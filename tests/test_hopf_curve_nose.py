@@ -181,3 +181,21 @@ def test_two_jobs_continue_both_halves_at_once(trailing_wheel_fmu: Path, trailin
         np.testing.assert_allclose(two.param(name), one.param(name), rtol=1e-12, atol=0)
     q = trailing_wheel.params()
     np.testing.assert_allclose(two.param("c"), c_on_curve(q, two.param("V")), rtol=CURVE_REL)
+
+
+def test_every_sweep_hopf_point_lies_on_a_curve(trailing_wheel_fmu: Path) -> None:
+    """The sweep's Hopf points (one at c = 4 below 80 m/s, the curve's start; two at c = 9,
+    which the curve from c = 4 passes over the nose) against the curve's own crossings of
+    their levels, corrected on the defining system: within 1e-6 of the range of V (issue 19;
+    measured 3e-15), where the polyline of the curve points alone sags by up to ~1e-4."""
+    from harness.analysis import BranchRequest, run_sweep
+    from harness.hopf_curves import hopf_curves, on_curves
+
+    request = BranchRequest(trailing_wheel_fmu, "V", 1.0, 80.0, {"c3": 1.0})
+    sweep = run_sweep(request, "c", [4.0, 9.0, 14.0])
+    box = CurveRequest(bounds=((1.0, 80.0), (4.0, 14.0)))
+    curves, _ = hopf_curves(request, sweep, box)
+    assert len(curves) == 1
+    rows = on_curves(request, sweep, curves, box.bounds)
+    assert [r["c"] for r in rows] == [4.0, 9.0, 9.0]
+    assert max(r["distance"] for r in rows) < 1e-6, rows
