@@ -15,11 +15,11 @@ import platform
 import time
 from pathlib import Path
 
-from . import boundary, branches, chain, fmu_calls, models, timedomain
+from . import boundary, branches, chain, command, fmu_calls, models, timedomain
 from .table import markdown
 
-MEASUREMENTS = {"fmu_calls": fmu_calls.run, "chain": chain.run, "branches": branches.run,
-                "timedomain": timedomain.run, "boundary": boundary.run}
+MEASUREMENTS = {"fmu_calls": fmu_calls.run, "chain": chain.run, "command": command.run,
+                "branches": branches.run, "timedomain": timedomain.run, "boundary": boundary.run}
 
 
 def main() -> None:

@@ -54,3 +54,10 @@ def _installed_fmus() -> Optional[Path]:
 def _say_once(folder: Path) -> None:
     print(f"benchmarks: the imported harness has no FMUs in {FMU_DIR}; measuring those in {folder}",
           file=sys.stderr)
+
+
+def oscillator_fmu() -> Path:
+    """The 2-state Oscillator.fmu test fixture (isolated by default: a vendor's generationTool)."""
+    from tests.fixtures.fixture_fmus import build_fixture
+
+    return build_fixture("Oscillator", ROOT / "tests" / "fixtures" / "oscillator", ROOT / "tests" / ".cache")

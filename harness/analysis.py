@@ -21,6 +21,7 @@ from . import plots
 from .errors import FmiCallError, FmuError, FmuWorkerError, NonFiniteError, SettleError
 from .fmi.archive import check_fmu
 from .fmi.fmu import FmuModel
+from .figure_process import Figure, FigureProcess
 from .fmi.isolation import IsolatedModel, IsolationOptions, open_system
 from .parallel import Parallel, run_tasks
 from .progress import progress_bar
@@ -129,6 +130,9 @@ def run_branch(request: BranchRequest, progress: bool = False) -> BranchRun:
     """Settle at the start value (the paper's loop 1), then continue (loop 2)."""
     values = {k: v for k, v in request.values.items() if k != request.parameter}
     start_values = {**values, request.parameter: request.start}
+    # the solver's scipy imports, here: while an isolation worker started early gets ready
+    from continuation import continue_equilibrium
+
     with open_system(request.fmu, [request.parameter], start_values, isolate=request.isolate,
                      options=request.isolation) as system:
         model = system.model
@@ -145,8 +149,6 @@ def run_branch(request: BranchRequest, progress: bool = False) -> BranchRun:
 
         try:
             floor = measure_noise(system, eq.x, np.array([request.start]))
-            from continuation import continue_equilibrium  # the solver's scipy imports, when used
-
             branch = continue_equilibrium(system, eq.x, [request.start],
                                           continuation_options(request, floor), progress=advance)
         finally:
@@ -158,18 +160,23 @@ def run_branch(request: BranchRequest, progress: bool = False) -> BranchRun:
                          calls=model.counters.as_dict())
 
 
-def write_branch(run: BranchRun, out: Path, y: str | int = "norm", overwrite: bool = False) -> list[Path]:
-    """branch.json, the branch figure (drawn from the document, as `fmubif plot` does) and
-    timing.json of one branch; branch.json keeps the state drawn, for redrawing."""
+def write_branch(run: BranchRun, out: Path, y: str | int = "norm", overwrite: bool = False,
+                 figures: Optional[FigureProcess] = None) -> list[Path]:
+    """branch.json, the branch figure (drawn from the document, as `fmubif plot` does; by
+    `figures` if given) and timing.json of one branch; branch.json keeps the state drawn, for
+    redrawing. The figure comes last: if it fails, the documents are written."""
     b = run.branch
     doc = {**b.to_dict(fmu=run.fmu), "plot_state": y,
            "units": variable_units(run.fmu["path"], [b.parameter, *b.fixed, *b.state_names])}
-    written = [write_json_atomic(out / "branch.json", doc, overwrite)]
-    written += save_figure(plots.branch_figure(Branch.from_dict(doc), y, doc["units"]),
-                           out / "branch.png", overwrite)
-    written.append(write_json_atomic(out / "timing.json", {"seconds": run.seconds, "calls": run.calls},
-                                     overwrite))
-    return written
+    document = write_json_atomic(out / "branch.json", doc, overwrite)
+    timing = write_json_atomic(out / "timing.json", {"seconds": run.seconds, "calls": run.calls},
+                               overwrite)
+    if figures is not None:
+        drawn = figures.draw([Figure("branch", str(document), str(out / "branch.png"), overwrite)])
+    else:
+        drawn = save_figure(plots.branch_figure(Branch.from_dict(doc), y, doc["units"]),
+                            out / "branch.png", overwrite)
+    return [document, *drawn, timing]
 
 
 # ---- quasi-2-parameter sweep ---------------------------------------------------------------
@@ -292,14 +299,21 @@ def sweep_cost(sweep: SweepRun) -> dict[str, Any]:
             "resumed": list(sweep.resumed)}
 
 
-def write_sweep(sweep: SweepRun, out: Path, overwrite: bool = False) -> list[Path]:
+def write_sweep(sweep: SweepRun, out: Path, overwrite: bool = False,
+                figures: Optional[FigureProcess] = None) -> list[Path]:
     """sweep.json, the sweep figure (Fig. 7a), the boundary figure (Fig. 7b) and
-    sweep_timing.json; the figures are drawn from the document, as `fmubif plot` does."""
+    sweep_timing.json; the figures are drawn from the document, as `fmubif plot` does (by
+    `figures` if given), after the documents are written."""
     doc = sweep_document(sweep)
-    return [write_json_atomic(out / "sweep.json", doc, overwrite),
-            *save_figure(plots.sweep_figure(doc), out / "sweep.png", overwrite),
-            *save_figure(plots.boundary_figure(doc), out / "boundary.png", overwrite),
-            write_json_atomic(out / "sweep_timing.json", sweep_cost(sweep), overwrite)]
+    document = write_json_atomic(out / "sweep.json", doc, overwrite)
+    timing = write_json_atomic(out / "sweep_timing.json", sweep_cost(sweep), overwrite)
+    if figures is not None:
+        drawn = figures.draw([Figure(kind, str(document), str(out / f"{kind}.png"), overwrite)
+                              for kind in ("sweep", "boundary")])
+    else:
+        drawn = [*save_figure(plots.sweep_figure(doc), out / "sweep.png", overwrite),
+                 *save_figure(plots.boundary_figure(doc), out / "boundary.png", overwrite)]
+    return [document, *drawn, timing]
 
 
 def hopf_table(branches: Sequence[Branch], across: Optional[str] = None) -> str:

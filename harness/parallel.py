@@ -13,6 +13,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from typing import Callable, Optional, Sequence, TypeVar
 
+from .fmi.pool import share_in_this_process
 from .interrupt import check_terminated
 from .progress import progress_bar
 
@@ -67,6 +68,7 @@ def _quiet_worker() -> None:
     # reacted would print its own traceback.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    share_in_this_process()  # the branches this process runs share one worker per FMU
 
 
 def _on_processes(task: Callable[[T], R], items: Sequence[T], done: Callable[[int, R], None],

@@ -311,3 +311,42 @@ def test_verify_records_a_crashed_and_a_hung_run_and_computes_the_others(faulty,
     assert [p.name for p in (tmp_path / "runs").iterdir()] == ["k=4,fault=0.json"]
     with pytest.raises(FmuError, match="verify cannot use Co-Simulation: it runs isolated"):
         run_verify(replace(request, options=replace(options, interface="CoSimulation")))
+
+
+# ---- one worker per FMU and command (harness.fmi.pool) --------------------------------------------
+
+def test_a_shared_worker_serves_the_next_system_and_a_crashed_one_is_replaced(faulty, private_tmp):
+    from harness.fmi import pool
+
+    with pool.shared_workers():
+        first = broken(faulty, "segfault")
+        np.testing.assert_array_equal(first.f(X0, K), [0.0, -4.0])
+        first.close()  # handed back, its FMU closed
+        started = pool.started()
+        second = broken(faulty, "segfault")
+        assert second.pid == first.pid and pool.started() == started  # the same process, a fresh FMU
+        for _ in range(FAULT_AT - 2):  # the fault counts from the new FMU's start
+            second.f(X0, K)
+        with pytest.raises(FmuCrashError, match="killed by SIGSEGV"):
+            second.f(X0, K)  # the crash is this system's error ...
+        second.close()
+        third = broken(faulty, "segfault")  # ... and the next one gets a new worker
+        assert third.pid != second.pid and pool.started() == started + 1
+        np.testing.assert_array_equal(third.f(X0, K), [0.0, -4.0])
+        third.close()
+        assert not gone(third.pid)  # idle until the scope ends
+    assert gone(third.pid) and list(private_tmp.iterdir()) == []
+
+
+def test_a_sweep_in_a_shared_scope_records_crashes_and_reuses_the_worker(faulty):
+    from harness.fmi import pool
+
+    request = BranchRequest(faulty, "k", 4.0, 5.0, {"fault_at": 3}, points=5,
+                            settle=SettleOptions(t_max=0.0), isolation=QUICK)
+    with pool.shared_workers():
+        started = pool.started()
+        sweep = run_sweep(request, "fault", [0.0, FAULTS["segfault"], 0.0, 0.0])
+        # one worker for the first branch (reused by the second, which crashed it) and one after
+        assert pool.started() - started == 2
+    assert [r.branch.fixed["fault"] for r in sweep.runs] == [0.0, 0.0, 0.0]
+    assert "killed by SIGSEGV" in sweep.failed[0]["error"]

@@ -16,6 +16,7 @@ from typing import Optional, Sequence
 from ..errors import FmuError
 from ..fmi.archive import check_fmu
 from ..fmi.embedded import DEFAULT_MODEL, embedded_fmu
+from ..fmi import pool
 from ..fmi.isolation import IsolationOptions
 from ..parallel import Parallel
 from ..resume import prepare_folder
@@ -192,3 +193,12 @@ def add_isolation_arguments(parser: argparse.ArgumentParser) -> None:
 
 def isolation_options(args: argparse.Namespace) -> IsolationOptions:
     return IsolationOptions(call_timeout=args.call_timeout)
+
+
+def start_worker_early(args: argparse.Namespace) -> None:
+    """Start the isolation worker of the command's FMU now, if it will be isolated, so that its
+    start overlaps the command's own imports and checks (the command's `shared_workers` scope
+    hands it to the first system of that FMU)."""
+    fmu = args.fmu if args.fmu is not None else embedded_fmu()
+    if args.isolate or (args.isolate is None and pool.isolated_by_default(fmu)):
+        pool.prestart(fmu)

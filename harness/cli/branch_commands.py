@@ -15,11 +15,13 @@ from continuation import format_special_table
 from .. import cycles
 from ..analysis import (BranchRequest, BranchRun, branch_settings, hopf_table, run_branch,
                         run_sweep, sweep_document, sweep_values, write_branch, write_sweep)
+from ..figure_process import figure_process
 from ..results import refuse_existing
 from ..settle import SettleOptions
 from .arguments import (add_fmu_and_values, add_isolation_arguments, add_output_arguments,
                         add_resume_arguments, add_settle_arguments, default_plan, fmu_and_values,
-                        isolation_options, parallel, parse_range, prepare_out, settle_options)
+                        isolation_options, parallel, parse_range, prepare_out, settle_options,
+                        start_worker_early)
 from .command import Command, interruptible
 
 # ---- continue and sweep --------------------------------------------------------------------
@@ -90,10 +92,14 @@ def _ended_early(runs: list[BranchRun], command: str) -> int:
 
 @interruptible
 def run_continue(args: argparse.Namespace) -> int:
-    request = _request(args)
-    refuse_existing(args.out / "branch.json", overwrite=args.overwrite)  # before the computation
-    run = run_branch(request, progress=not args.quiet)
-    written = write_branch(run, args.out, y=args.plot_state, overwrite=args.overwrite)
+    # the worker and the plotting process start first: they import while this process checks
+    start_worker_early(args)
+    with figure_process() as figures:
+        request = _request(args)
+        refuse_existing(args.out / "branch.json", overwrite=args.overwrite)  # before the computation
+        run = run_branch(request, progress=not args.quiet)
+        written = write_branch(run, args.out, y=args.plot_state, overwrite=args.overwrite,
+                               figures=figures)
     if not args.quiet:
         print(format_special_table(run.branch))
         print(f"{len(run.branch.points)} points; {run.branch.message}; wrote "
@@ -113,12 +119,18 @@ def add_sweep_arguments(parser: argparse.ArgumentParser) -> None:
 @interruptible
 def run_sweep_command(args: argparse.Namespace) -> int:
     across, lo, hi, count = args.across
-    request = _request(args)
-    values = sweep_values(lo, hi, count)
-    prepare_out(args, "sweep", {**branch_settings(request), "across": across, "across_values": values})
-    sweep = run_sweep(request, across, values, progress=not args.quiet, out=args.out,
-                      overwrite=args.overwrite, parallel=parallel(args), resume=args.resume)
-    written = write_sweep(sweep, args.out, overwrite=args.overwrite or args.resume)
+    jobs = parallel(args)
+    if jobs.jobs == 1 and jobs.scheduler is None:  # else the branches run in other processes
+        start_worker_early(args)
+    with figure_process() as figures:
+        request = _request(args)
+        values = sweep_values(lo, hi, count)
+        prepare_out(args, "sweep", {**branch_settings(request), "across": across,
+                                    "across_values": values})
+        sweep = run_sweep(request, across, values, progress=not args.quiet, out=args.out,
+                          overwrite=args.overwrite, parallel=jobs, resume=args.resume)
+        written = write_sweep(sweep, args.out, overwrite=args.overwrite or args.resume,
+                              figures=figures)
     if args.hopf_curves:
         bounds = ((min(request.start, request.stop), max(request.start, request.stop)), (lo, hi))
         from ..hopf_curves import CurveRequest, hopf_curves, write_hopf_curves  # only when asked

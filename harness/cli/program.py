@@ -11,20 +11,46 @@ import argparse
 import logging
 import sys
 import warnings
-from typing import Optional, Sequence
+from typing import TYPE_CHECKING, Optional, Sequence
 
-from .. import results
+from .. import figure_process
 from ..errors import FmuError, ResultExistsError
-from . import (branch_commands, compare_command, fmu_commands, plot_command, study_command,
-               verify_command)
-from .command import Command
+from ..figure_process import FigureError
+from ..fmi import pool
+
+if TYPE_CHECKING:
+    from .command import Command
 
 log = logging.getLogger("fmubif")
+# Commands whose figures `figure_process` draws, and those that may isolate an FMU named on the
+# command line: their plotting process and worker start before anything is imported here.
+DRAWING = ("continue", "sweep")
+ISOLATING = ("settle", "continue", "sweep", "verify")
+_GLOBAL_FLAGS = ("-v", "--verbose", "-q", "--quiet")
 
-# In the order `fmubif --help` lists them.
-COMMANDS: list[Command] = (fmu_commands.COMMANDS + branch_commands.COMMANDS
-                           + verify_command.COMMANDS + plot_command.COMMANDS
-                           + study_command.COMMANDS + compare_command.COMMANDS)
+
+def commands() -> list["Command"]:
+    """Every subcommand, in the order `fmubif --help` lists them (imported here, not with this
+    module: `main` starts the helper processes of a command first)."""
+    from . import (branch_commands, compare_command, fmu_commands, plot_command, study_command,
+                   verify_command)
+
+    return (fmu_commands.COMMANDS + branch_commands.COMMANDS + verify_command.COMMANDS
+            + plot_command.COMMANDS + study_command.COMMANDS + compare_command.COMMANDS)
+
+
+def _subcommand(argv: Sequence[str]) -> Optional[str]:
+    """The subcommand named in `argv`, read past the global options only (the parser does it
+    properly later); None for help or anything unexpected."""
+    if "-h" in argv or "--help" in argv:
+        return None
+    args = iter(argv)
+    for arg in args:
+        if arg == "--figures":
+            next(args, None)
+        elif arg not in _GLOBAL_FLAGS and not arg.startswith("--figures="):
+            return None if arg.startswith("-") else arg
+    return None
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -37,7 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="formats of every figure written, comma-separated from png, pdf, svg "
                              "(default png; `fmubif --figures pdf plot FOLDER` adds them later)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for command in COMMANDS:
+    for command in commands():
         sp = sub.add_parser(command.name, help=command.help, description=command.help)
         command.add_arguments(sp)
         sp.set_defaults(run=command.run)
@@ -73,6 +99,33 @@ def _configure_logging(verbose: bool) -> None:
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    with pool.shared_workers():  # one isolation worker per FMU for the whole command
+        _start_helpers(argv)
+        try:
+            return _run(argv)
+        finally:
+            figure_process.discard_prestarted()
+
+
+def _start_helpers(argv: Sequence[str]) -> None:
+    """Start the plotting process and the isolation worker the command will want, guessed from
+    `argv`, so that their imports (matplotlib's, the worker's numpy and fmpy) run beside this
+    process's own on the other core. A wrong guess costs an idle process: the command itself
+    decides, after parsing (`arguments.start_worker_early`)."""
+    command = _subcommand(argv)
+    if command in DRAWING:
+        figure_process.prestart()
+    one_process = not {"--no-isolate", "--jobs", "--scheduler"} & set(argv)
+    fmus = [a for a in argv if a.endswith(".fmu")]
+    if command in ISOLATING and one_process and len(fmus) == 1:
+        if "--isolate" in argv or pool.isolated_by_default(fmus[0]):
+            pool.prestart(fmus[0])
+
+
+def _run(argv: Sequence[str]) -> int:
+    from .. import results
+
     parser = build_parser()
     args = parser.parse_args(argv)
     _configure_logging(args.verbose)
@@ -87,7 +140,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return args.run(args)
     except argparse.ArgumentTypeError as exc:
         parser.error(str(exc))
-    except (FmuError, ResultExistsError) as exc:
+    except (FmuError, ResultExistsError, FigureError) as exc:
         print(f"fmubif {args.command}: error: {exc}", file=sys.stderr)
         return 1
     finally:

@@ -47,14 +47,39 @@ def check_fmu(path: Path | str) -> ModelDescription:
     again, and shown once.
     """
     path = Path(path)
+    key = _key(path)
+    md, problem = _ADOPTED.get(key) or _checked(*key)
+    if problem:
+        _warn(path, f"{path}: {problem}")
+    return copy.deepcopy(md)  # the caller's own: the cached one stays as the file says
+
+
+CheckRecord = tuple[tuple[Path, tuple[int, ...]], tuple[ModelDescription, str]]
+# Checks made by another process (the parent of an isolation worker), adopted as this
+# process's own: the same file, unchanged, need not be read and validated twice.
+_ADOPTED: dict[tuple[Path, tuple[int, ...]], tuple[ModelDescription, str]] = {}
+
+
+def _key(path: Path) -> tuple[Path, tuple[int, ...]]:
+    """The file's resolved path and its version (inode, size and times)."""
     if not path.exists():
         raise FmuFileNotFoundError(path, "no such file or folder")
     described = path / MODEL_DESCRIPTION if path.is_dir() else path
     stat = described.stat()
-    md, problem = _checked(path.resolve(), (stat.st_ino, stat.st_size, stat.st_mtime_ns, stat.st_ctime_ns))
-    if problem:
-        _warn(path, f"{path}: {problem}")
-    return copy.deepcopy(md)  # the caller's own: the cached one stays as the file says
+    return path.resolve(), (stat.st_ino, stat.st_size, stat.st_mtime_ns, stat.st_ctime_ns)
+
+
+def check_record(path: Path | str) -> CheckRecord:
+    """What `check_fmu(path)` found, for another process to `adopt` (picklable)."""
+    key = _key(Path(path))
+    return key, _ADOPTED.get(key) or _checked(*key)
+
+
+def adopt(record: CheckRecord) -> None:
+    """Take another process's check of a file: `check_fmu` returns it while the file is
+    unchanged (a changed file has another version and is checked again)."""
+    key, result = record
+    _ADOPTED[key] = result
 
 
 @functools.lru_cache(maxsize=64)

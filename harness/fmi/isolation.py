@@ -8,7 +8,8 @@ becomes `FmuCrashError`, one that does not answer in time is killed and becomes
 of its log and output. The parent process is untouched: every result computed so far stays,
 and `restart()` (or a new system for the next branch) starts a fresh worker. The worker's log
 records and warnings come back with each answer and are emitted again here, as if the FMU ran
-in this process.
+in this process. Inside `pool.shared_workers()` a closed system hands its healthy worker back
+for the next system of the same FMU (see `harness.fmi.pool`).
 
 `should_isolate` is the default policy: isolate every FMU that fmubif did not build.
 `open_system` opens either kind from the same arguments.
@@ -17,14 +18,11 @@ from __future__ import annotations
 
 import contextlib
 import logging
-import os
 import select
 import shutil
 import signal
-import socket
 import subprocess
 import sys
-import tempfile
 import warnings
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
@@ -35,13 +33,13 @@ import numpy as np
 from fmpy.model_description import ModelDescription
 
 from ..errors import FmuCrashError, FmuError, FmuTimeoutError, FmuWorkerError
-from . import archive
+from . import archive, pool
+from .pool import OWN_GENERATION_TOOL
 from .fmu import Counters, FmuModel
 from .system import FmuSystem, JacobianOptions
 from .worker import OUTPUT_FILE, WorkerSpec, read_current
 
 Array = np.ndarray
-OWN_GENERATION_TOOL = "fmubif"
 _LOG = logging.getLogger("harness.isolation")
 # Where the warnings of every worker are registered: Python's default filter shows a warning
 # once per place, and a new worker (a restart, the next branch) must not repeat it.
@@ -68,34 +66,6 @@ class IsolationOptions:
     call_timeout: float = 60.0
     start_timeout: float = 120.0
     log_lines: int = 20
-
-
-# The worker imports only the harness modules it needs: the package's __init__ pulls in scipy
-# (settling, time domain), which would make each worker start 0.9 s instead of 0.15 s; so the
-# worker gets an empty `harness` package and imports `harness.fmi` (and `harness.errors`) alone.
-_WORKER_COMMAND = ("import sys, types; package = types.ModuleType('harness'); "
-                   "package.__path__ = [sys.argv[3]]; sys.modules['harness'] = package; "
-                   "import harness.fmi.worker as w; w.main()")
-_PACKAGE_DIR = str(Path(__file__).resolve().parents[1])
-
-
-def _launch(folder: Path) -> tuple[subprocess.Popen, Connection]:
-    """A new interpreter running the worker, its stdout and stderr into the output file.
-
-    Not multiprocessing: its spawn and forkserver methods import the user's main script again
-    in the child (a script without the __main__ guard would fail), and fork would copy the
-    parent's loaded FMUs and threads. A session of its own keeps the terminal's Ctrl-C for the
-    parent alone."""
-    ours, theirs = socket.socketpair()
-    # this interpreter's module path, so that the worker finds fmpy and numpy where we did
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
-    with open(folder / OUTPUT_FILE, "ab") as output:
-        process = subprocess.Popen(
-            [sys.executable, "-c", _WORKER_COMMAND, str(theirs.fileno()), str(folder), _PACKAGE_DIR],
-            stdin=subprocess.DEVNULL, stdout=output, stderr=subprocess.STDOUT, env=env,
-            pass_fds=[theirs.fileno()], start_new_session=True)
-    theirs.close()  # the worker's end must close when the worker dies
-    return process, Connection(ours.detach())
 
 
 class IsolatedModel:
@@ -143,19 +113,21 @@ class IsolatedFmuSystem:
         self._spec = WorkerSpec(path=path, parameters=tuple(parameters),
                                 start_values=dict(start_values or {}), kinds=kinds,
                                 jacobian=jacobian, debug_logging=debug_logging,
-                                log_level=logging.getLogger("harness").getEffectiveLevel())
+                                log_level=logging.getLogger("harness").getEffectiveLevel(),
+                                checked=archive.check_record(path))
+        self._worker: Optional[pool.Worker] = None
         self._process: Any = None
         self._conn: Optional[Connection] = None
         self._folder: Optional[Path] = None
         self._dead: Optional[FmuWorkerError] = None
         self._base = (0,) * len(vars(self.counters))  # calls of earlier workers, field by field
-        self._start()
+        self._start(pool.take(path))
 
     # ---- worker life cycle ------------------------------------------------------------
 
-    def _start(self) -> None:
-        self._folder = Path(tempfile.mkdtemp(prefix="fmubif-worker-"))
-        self._process, self._conn = _launch(self._folder)
+    def _start(self, worker: pool.Worker) -> None:
+        self._worker = worker
+        self._process, self._conn, self._folder = worker.process, worker.conn, worker.folder
         # one poll object for the worker's life: cheaper per call than Connection.poll
         self._poller = select.poll()
         self._poller.register(self._conn.fileno(), select.POLLIN)
@@ -176,14 +148,23 @@ class IsolatedFmuSystem:
         """A fresh worker (after a crash, or to start clean); counters keep adding up."""
         self._stop()
         self._base = tuple(vars(self.counters).values())
-        self._start()
+        self._start(pool.launch())
 
     def close(self) -> None:
-        """Close the FMU in the worker and stop it (idempotent)."""
+        """Close the FMU in the worker, then hand the worker back (inside
+        `pool.shared_workers()`) or stop it (idempotent)."""
         if self._process is not None and self._dead is None and self._process.poll() is None:
-            with contextlib.suppress(FmuWorkerError):
+            try:
                 self._exchange("close", ("close", ()), self.options.call_timeout)
+                if pool.give_back(self.model.path, self._worker):
+                    self._detach()
+            except FmuWorkerError:
+                pass  # died or hung while closing: stopped below like any dead worker
         self._stop()
+
+    def _detach(self) -> None:
+        """Forget the worker, which the pool keeps."""
+        self._worker = self._process = self._conn = self._folder = None
 
     def _stop(self) -> None:
         if self._conn is not None:
@@ -199,6 +180,7 @@ class IsolatedFmuSystem:
         if self._folder is not None:
             shutil.rmtree(self._folder, ignore_errors=True)
             self._folder = None
+        self._worker = None
 
     def __enter__(self) -> "IsolatedFmuSystem":
         return self

@@ -11,7 +11,10 @@ byte of output (in a file, flushed as written).
 
 Started by the parent as `python -c "import harness.fmi.worker as w; w.main()" FD FOLDER` (a
 new interpreter rather than a multiprocessing child, so that the user's main script is never
-imported again and no guard is needed in it); FD is its end of a socket pair.
+imported again and no guard is needed in it); FD is its end of a socket pair. It imports numpy,
+fmpy and the harness' FMI modules before it waits for the first spec, so a worker started early
+(`harness.fmi.pool`) is ready when the parent needs it. After "close" it waits for the next spec:
+one worker serves one FMU after another, each opened afresh; at the end of its socket it exits.
 """
 from __future__ import annotations
 
@@ -19,6 +22,7 @@ import logging
 import mmap
 import os
 import pickle
+import shutil
 import signal
 import socket
 import sys
@@ -30,10 +34,11 @@ from pathlib import Path
 from typing import Mapping, Optional, Sequence
 
 from ..errors import FmuError, FmuValidationWarning
+from . import archive
 from .fmu import FmuModel
+from .pool import OUTPUT_FILE
 from .system import FmuSystem, JacobianOptions
 
-OUTPUT_FILE = "output.log"  # the worker's stdout and stderr, and its log records
 CURRENT_FILE = "current"  # the FMI function in progress, NUL-padded
 CURRENT_SIZE = 128
 # A chatty FMU must not fill the disk over a long run: past this size the output file starts
@@ -56,6 +61,7 @@ class WorkerSpec:
     debug_logging: bool = False
     log_level: int = logging.WARNING  # records below it are not sent to the parent
     # (records down to INFO still go to the output file, for crash reports)
+    checked: Optional[archive.CheckRecord] = None  # the parent's check of the file, adopted
 
 
 class _Forward(logging.Handler):
@@ -129,6 +135,12 @@ def main() -> None:
     fd, folder = int(sys.argv[1]), sys.argv[2]
     sock = socket.socket(fileno=fd)
     serve(Connection(sock.detach()), Path(folder))
+    sys.stdout.flush()
+    sys.stderr.flush()
+    # A clean end: the folder is not needed for a crash report (the parent removes it too; a
+    # parent that ended without stopping this worker, a process pool's child, does not).
+    shutil.rmtree(folder, ignore_errors=True)
+    os._exit(0)  # the FMU is closed: skip the interpreter's teardown, which the parent waits for
 
 
 def _forward_warnings(handler: _Forward) -> None:
@@ -140,7 +152,8 @@ def _forward_warnings(handler: _Forward) -> None:
 
 
 def serve(conn: Connection, folder: Path) -> None:
-    """The worker's main loop: the first message is the WorkerSpec, then System calls.
+    """The worker's main loop: a WorkerSpec, then System calls until "close", then the next
+    spec; returns when the parent closes its end (or an FMU could not be opened).
 
     `folder` belongs to the parent, which removes it: the FMU is extracted there too, so that
     nothing is left behind when this process is killed. Its stdout and stderr already go to
@@ -148,16 +161,37 @@ def serve(conn: Connection, folder: Path) -> None:
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is for the parent to handle
     tempfile.tempdir = str(folder)
-    spec: WorkerSpec = conn.recv()
     output = open(folder / OUTPUT_FILE, "a", encoding="utf-8", errors="replace")
-    handler = _Forward(output, spec.log_level)
+    handler = _Forward(output, logging.WARNING)
     root = logging.getLogger("harness")
     root.addHandler(handler)
-    root.setLevel(min(spec.log_level, logging.INFO))
     root.propagate = False
     _forward_warnings(handler)
-
     enter = _Current(folder)
+    opened = 0
+    while True:
+        try:
+            spec: WorkerSpec = conn.recv()
+        except EOFError:  # the parent is gone
+            return
+        if spec is None:  # the parent is done with this worker
+            return
+        if opened:  # a crash report quotes the output of this FMU's session only
+            output.flush()
+            output.truncate(0)
+        opened += 1
+        handler.forward_level = spec.log_level
+        root.setLevel(min(spec.log_level, logging.INFO))
+        if not _serve_fmu(conn, spec, handler, enter):
+            return
+
+
+def _serve_fmu(conn: Connection, spec: WorkerSpec, handler: _Forward, enter: _Current) -> bool:
+    """Open the FMU of `spec` and answer System calls until "close" (True) or the end of the
+    parent's socket (False); False also when the FMU could not be opened (the parent stops
+    this worker then)."""
+    if spec.checked is not None:
+        archive.adopt(spec.checked)
     model = None
     try:
         model = FmuModel(spec.path, start_values=spec.start_values,
@@ -167,7 +201,7 @@ def serve(conn: Connection, folder: Path) -> None:
         if model is not None:
             model.close()
         conn.send(("error", _picklable(exc, spec.path), (), handler.take()))
-        return
+        return False
     info = {"n": system.n, "state_names": system.state_names,
             "parameter_names": system.parameter_names, "nominals": system.nominals,
             "p0": system.p0, "jacobian_method": system.jacobian_method,
@@ -179,7 +213,7 @@ def serve(conn: Connection, folder: Path) -> None:
             try:
                 method, args = conn.recv()
             except EOFError:  # the parent is gone
-                return
+                return False
             if method == "close":
                 break
             try:
@@ -193,3 +227,4 @@ def serve(conn: Connection, folder: Path) -> None:
         enter("closing the FMU (fmi2Terminate, fmi2FreeInstance)")
         model.close()
     conn.send(("closed", None, tuple(vars(model.counters).values()), handler.take()))
+    return True
