@@ -5,15 +5,18 @@ from the sweep: the midpoints of its branches' unstable intervals lie there. The
 the intersection of the unstable sides of every such curve (the gear's lower boundary with
 its nose, and the upper one coming back into the box), evaluated on a grid for shading.
 A curve that ends inside the box (it failed, or ran out of points) cuts nothing and is left
-out; without any cutting curve there is no region (None).
+out; without any cutting curve there is no region (None). `unstable_at` asks the same of any
+points, from a study's sweep.json and hopf_curve_<k>.json documents (the runs placed either
+side of the curves take their expected verdicts from it).
 """
 from __future__ import annotations
 
-from typing import Optional, Sequence
+from typing import Any, Mapping, Optional, Sequence
 
 import numpy as np
 
 Box = tuple[tuple[float, float], tuple[float, float]]
+SPECIAL = ("HB", "LP", "BP")  # bifurcations a branch stores as points of their own
 ON_EDGE = 1e-6  # an end this close to an edge (relative to the box) lies on it
 
 
@@ -72,3 +75,70 @@ def unstable_mask(curves: Sequence[np.ndarray], box: Box, unstable: np.ndarray,
         side = Path(sides[int(np.argmax(counts))]).contains_points(grid).reshape(X.shape)
         mask = side if mask is None else mask & side
     return mask
+
+
+# ---- the region of a study's files (sweep.json, hopf_curve_<k>.json) ------------------------
+
+def unstable_intervals(branch: Mapping[str, Any]) -> list[tuple[float, float]]:
+    """The parameter intervals where the branch is unstable. An interval ends at the located
+    bifurcation (HB, LP, BP: stored as a point of its own) next to it, else half way to the
+    next stable point."""
+    points = branch["points"]
+    p = [pt["p"] for pt in points]
+    intervals, k = [], 0
+    while k < len(points):
+        if points[k]["stable"]:
+            k += 1
+            continue
+        j = k
+        while j + 1 < len(points) and not points[j + 1]["stable"]:
+            j += 1
+
+        def edge(inner: int, outer: int) -> float:
+            if not 0 <= outer < len(points):
+                return p[inner]
+            return p[outer] if points[outer]["label"] in SPECIAL else 0.5 * (p[inner] + p[outer])
+
+        lo, hi = sorted((edge(k, k - 1), edge(j, j + 1)))
+        intervals.append((lo, hi))
+        k = j + 1
+    return intervals
+
+
+def interval_edges(branch: Mapping[str, Any]) -> list[tuple[float, float, bool, bool]]:
+    """`unstable_intervals` with, for each end, whether it is a bifurcation (True) or the
+    end of the branch (False: the boundary lies beyond the computed range)."""
+    p = [pt["p"] for pt in branch["points"]]
+    ends = (min(p), max(p))
+    return [(lo, hi, lo not in ends, hi not in ends) for lo, hi in unstable_intervals(branch)]
+
+
+def sweep_box(sweep: Mapping[str, Any]) -> Box:
+    """The box the sweep's branches span: the primary parameter's range, the sweep levels'."""
+    across = sweep["across"]
+    ps = [pt["p"] for b in sweep["branches"] for pt in b["points"]]
+    levels = [float(b["fixed"][across]) for b in sweep["branches"]]
+    return (float(min(ps)), float(max(ps))), (float(min(levels)), float(max(levels)))
+
+
+def sweep_unstable(sweep: Mapping[str, Any]) -> np.ndarray:
+    """(k, 2): the midpoint of every unstable interval of every branch, at its level."""
+    across = sweep["across"]
+    return np.array([(0.5 * (lo + hi), float(b["fixed"][across])) for b in sweep["branches"]
+                     for lo, hi in unstable_intervals(b)]).reshape(-1, 2)
+
+
+def curve_lines(curves: Sequence[Mapping[str, Any]], parameter: str,
+                across: str) -> list[np.ndarray]:
+    """Each fmubif.curve/1 document's points as an (m, 2) array of (parameter, across)."""
+    return [np.array([[pt["params"][parameter], pt["params"][across]] for pt in c["points"]],
+                     dtype=float).reshape(-1, 2) for c in curves]
+
+
+def unstable_at(sweep: Mapping[str, Any], curves: Sequence[Mapping[str, Any]],
+                points: np.ndarray) -> Optional[np.ndarray]:
+    """True at each of `points` ((k, 2) in (parameter, across)) inside the unstable region
+    the curves enclose in the sweep's box; None where they cut no region."""
+    points = np.asarray(points, float).reshape(-1, 2)
+    lines = curve_lines(curves, sweep["parameter"], sweep["across"])
+    return unstable_mask(lines, sweep_box(sweep), sweep_unstable(sweep), points[:, 0], points[:, 1])

@@ -23,6 +23,7 @@ import numpy as np
 from continuation import Branch, plot_branch
 from continuation.plot import branch_values, draw_styled
 
+from .hopf_region import interval_edges, unstable_intervals
 from .results import save_figure
 from .resume import MANIFEST
 
@@ -32,7 +33,6 @@ if TYPE_CHECKING:
     from .compare import Comparison
 
 Doc = Mapping[str, Any]
-SPECIAL = ("HB", "LP", "BP")
 DEGREES_PER_RADIAN = 180.0 / np.pi
 VERDICT_COLORS = {"s": "tab:green", "u": "tab:red", "m": "tab:orange"}
 CYCLE_COLORS = ("tab:orange", "tab:green", "tab:purple", "tab:brown")
@@ -184,40 +184,6 @@ def _cycles_folder_figure(folder: Path) -> Optional[Any]:
                          record.get("units") or {})
 
 
-def unstable_intervals(branch: Doc) -> list[tuple[float, float]]:
-    """The parameter intervals where the branch is unstable. An interval ends at the located
-    bifurcation (HB, LP, BP: stored as a point of its own) next to it, else half way to the
-    next stable point."""
-    points = branch["points"]
-    p = [pt["p"] for pt in points]
-    intervals, k = [], 0
-    while k < len(points):
-        if points[k]["stable"]:
-            k += 1
-            continue
-        j = k
-        while j + 1 < len(points) and not points[j + 1]["stable"]:
-            j += 1
-
-        def edge(inner: int, outer: int) -> float:
-            if not 0 <= outer < len(points):
-                return p[inner]
-            return p[outer] if points[outer]["label"] in SPECIAL else 0.5 * (p[inner] + p[outer])
-
-        lo, hi = sorted((edge(k, k - 1), edge(j, j + 1)))
-        intervals.append((lo, hi))
-        k = j + 1
-    return intervals
-
-
-def interval_edges(branch: Doc) -> list[tuple[float, float, bool, bool]]:
-    """`unstable_intervals` with, for each end, whether it is a bifurcation (True) or the
-    end of the branch (False: the boundary lies beyond the computed range)."""
-    p = [pt["p"] for pt in branch["points"]]
-    ends = (min(p), max(p))
-    return [(lo, hi, lo not in ends, hi not in ends) for lo, hi in unstable_intervals(branch)]
-
-
 def _level(branch: Doc, across: str) -> float:
     return float(branch["fixed"][across])
 
@@ -305,39 +271,29 @@ def boundary_figure(sweep: Doc, verify: Optional[Doc] = None) -> Any:
     return ax.figure
 
 
-def curve_boundary_figure(sweep: Doc, curves: Sequence[Doc], verify: Optional[Doc] = None) -> Any:
+def curve_boundary_figure(sweep: Doc, curves: Sequence[Doc], verify: Optional[Doc] = None,
+                          boundary_runs: Optional[Doc] = None) -> Any:
     """The stability boundary from the two-parameter Hopf curves (fmubif.curve/1 documents):
     the region they enclose in the sweep's box shaded (`harness.hopf_region`), the curves
-    with their labelled points (TP: the nose), the sweep's Hopf points and the verdicts."""
-    from .hopf_region import unstable_mask
+    with their labelled points (TP: the nose), the sweep's Hopf points and the verdicts; the
+    runs beside the curves (boundary_runs.json) as diamonds coloured by verdict."""
+    from .hopf_region import curve_lines, sweep_box, sweep_unstable, unstable_mask
 
     parameter, across = sweep["parameter"], sweep["across"]
-    branches = _branches(sweep)
-    box = (_extent([pt["p"] for b in branches for pt in b["points"]]),
-           _extent([_level(b, across) for b in branches]))
-    lines = [np.array([[pt["params"][parameter], pt["params"][across]] for pt in c["points"]])
-             for c in curves]
-    unstable = np.array([(0.5 * (lo + hi), _level(b, across))
-                         for b in branches for lo, hi in unstable_intervals(b)]).reshape(-1, 2)
+    box = sweep_box(sweep)
+    lines = curve_lines(curves, parameter, across)
     X, Y = np.meshgrid(np.linspace(*box[0], 400), np.linspace(*box[1], 400))
-    mask = unstable_mask(lines, box, unstable, X, Y)
+    mask = unstable_mask(lines, box, sweep_unstable(sweep), X, Y)
     ax = _figure((7, 4.5)).add_subplot()
     if mask is not None:
         ax.contourf(X, Y, mask.astype(float), levels=[0.5, 1.5], colors=["tab:red"], alpha=0.18)
-    for k, (curve, line) in enumerate(zip(curves, lines)):
-        ax.plot(line[:, 0], line[:, 1], color="k", linewidth=1.5,
-                label="Hopf curves" if k == 0 else None)
-        for pt in curve["points"]:
-            if pt.get("label") in ("GH", "BT", "ZH", "HH", "TP"):
-                at = (pt["params"][parameter], pt["params"][across])
-                ax.plot(*at, "k>" if pt["label"] == "TP" else "k*", markersize=6)
-                ax.annotate(pt["label"], at, textcoords="offset points", xytext=(4, 4), fontsize=8)
+    _draw_curves(ax, curves, lines, parameter, across, dict(color="k", linewidth=1.5), "Hopf curves")
     _mark_hopf(ax, sweep)
     if verify is not None:
         _mark_verdicts(ax, verify, parameter, across)
-    for (lo, hi), set_lim in zip(box, (ax.set_xlim, ax.set_ylim)):
-        pad = 0.03 * (hi - lo or 1.0)  # room for the verdict letters at the edges
-        set_lim(lo - pad, hi + pad)
+    if boundary_runs is not None and boundary_runs["runs"]:
+        _mark_boundary_runs(ax, boundary_runs, parameter, across)
+    _box_limits(ax, box)
     _label_axes(ax, sweep, parameter, across)
     runs = f"; {len(verify['runs'])} time-domain runs: s stable, u unstable, m marginal" if verify else ""
     ax.set_title(f"Hopf curves, the unstable region they enclose shaded{runs}", fontsize=10)
@@ -345,8 +301,62 @@ def curve_boundary_figure(sweep: Doc, curves: Sequence[Doc], verify: Optional[Do
     return ax.figure
 
 
-def _extent(values: Sequence[float]) -> tuple[float, float]:
-    return float(min(values)), float(max(values))
+def _draw_curves(ax: Any, curves: Sequence[Doc], lines: Sequence[np.ndarray], parameter: str,
+                 across: str, style: Mapping[str, Any], label: str) -> None:
+    """Hopf curves, their TP (nose, a triangle) and codimension-2 points (stars), labelled."""
+    color = style.get("color", "k")
+    for k, (curve, line) in enumerate(zip(curves, lines)):
+        ax.plot(line[:, 0], line[:, 1], **style, label=label if k == 0 else None)
+        for pt in curve["points"]:
+            if pt.get("label") in ("GH", "BT", "ZH", "HH", "TP"):
+                at = (pt["params"][parameter], pt["params"][across])
+                ax.plot(*at, ">" if pt["label"] == "TP" else "*", color=color, markersize=6)
+                ax.annotate(pt["label"], at, textcoords="offset points", xytext=(4, 4),
+                            fontsize=8, color=color)
+
+
+def _box_limits(ax: Any, box: Any) -> None:
+    for (lo, hi), set_lim in zip(box, (ax.set_xlim, ax.set_ylim)):
+        pad = 0.03 * (hi - lo or 1.0)  # room for the verdict letters at the edges
+        set_lim(lo - pad, hi + pad)
+
+
+def _mark_boundary_runs(ax: Any, doc: Doc, parameter: str, across: str) -> None:
+    """The runs beside the curves: diamonds coloured by verdict, a cross on any that
+    disagrees with the side of the curve it was placed on."""
+    runs = doc["runs"]
+    for verdict in sorted({r["verdict"] for r in runs}):
+        these = [r for r in runs if r["verdict"] == verdict]
+        ax.scatter([r[parameter] for r in these], [r[across] for r in these], marker="D", s=28,
+                   color=VERDICT_COLORS.get(verdict, "k"), edgecolors="k", linewidths=0.6,
+                   zorder=5, label=f"runs {doc['margin']:.0%} beside the curves: {verdict}")
+    wrong = [r for r in runs if not r["agrees"]]
+    if wrong:
+        ax.scatter([r[parameter] for r in wrong], [r[across] for r in wrong], marker="x", s=60,
+                   color="k", zorder=6, label="disagrees with the curves")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
+
+
+def boundary_compare_figure(sweep: Doc, first: Sequence[Doc], second: Sequence[Doc],
+                            labels: Sequence[str]) -> Any:
+    """Two models' Hopf curves in the same box (the sweep's): the first black and solid, the
+    second blue and dashed, each with its noses (TP) marked."""
+    from .hopf_region import curve_lines, sweep_box
+
+    parameter, across = sweep["parameter"], sweep["across"]
+    ax = _figure((7, 4.5)).add_subplot()
+    for curves, style, label in ((first, dict(color="k", linewidth=1.5), labels[0]),
+                                 (second, dict(color="tab:blue", linewidth=1.2, linestyle="--"),
+                                  labels[1])):
+        _draw_curves(ax, curves, curve_lines(curves, parameter, across), parameter, across,
+                     style, label)
+    _box_limits(ax, sweep_box(sweep))
+    _label_axes(ax, sweep, parameter, across)
+    if first or second:
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    ax.set_title("Hopf curves of two models", fontsize=10)
+    ax.grid(True, alpha=0.3)
+    return ax.figure
 
 
 def _label_axes(ax: Any, doc: Doc, x: str, y: str) -> None:
@@ -422,11 +432,14 @@ def figures(folder: Path) -> dict[str, Any]:
     if sweep is not None:
         out["sweep"] = sweep_figure(sweep)
         on_plane = verify is not None and {sweep["parameter"], sweep["across"]} <= set(verify["axes"])
-        curves = [json.loads(f.read_text(encoding="utf-8"))
-                  for f in sorted(folder.glob("hopf_curve_*.json"),
-                                  key=lambda f: int(f.stem.rpartition("_")[2]))]
-        out["boundary"] = (curve_boundary_figure(sweep, curves, verify if on_plane else None)
+        curves = _curve_docs(folder)
+        out["boundary"] = (curve_boundary_figure(sweep, curves, verify if on_plane else None,
+                                                 read("boundary_runs.json"))
                            if curves else boundary_figure(sweep, verify if on_plane else None))
+        compared = read("boundary_compare.json")
+        if compared is not None:
+            out["boundary_compare"] = boundary_compare_figure(
+                sweep, curves, _curve_docs(folder / "second"), compared["labels"])
         levels = _families_by_level(folder / CYCLES_FOLDER, sweep["across"])
         if levels and branch is not None and branch.get("plot_state", "norm") != "norm":
             out["amplitude_map"] = amplitude_map_figure(sweep, levels, branch["plot_state"],
@@ -437,6 +450,13 @@ def figures(folder: Path) -> dict[str, Any]:
     if cycles is not None:
         out["cycles"] = cycles
     return out
+
+
+def _curve_docs(folder: Path) -> list[dict]:
+    """The Hopf curves (hopf_curve_<k>.json) in `folder`, in the order of k."""
+    return [json.loads(f.read_text(encoding="utf-8"))
+            for f in sorted(folder.glob("hopf_curve_*.json"),
+                            key=lambda f: int(f.stem.rpartition("_")[2]))]
 
 
 def read_families(folder: Path) -> list["CycleBranch"]:

@@ -5,8 +5,11 @@ the quasi-2-parameter sweep (its Fig. 7a), the Hopf curves through the sweep's H
 (the true stability boundary, closed through its nose), the limit cycles born at the Hopf
 points (the shimmy amplitude: the branch's families, drawn above its equilibria in Fig. 6,
 or with `cycles="all"` every sweep branch's too, and their amplitude map), the time-domain
-grid marked s/u/m on the boundary the curves enclose, shaded (its Fig. 7b), then report.md with the Hopf table, the cycles, the agreement of the runs
-with the continuation, and the cost of every phase. Branches, families and runs go in
+grid and the runs placed either side of the curves (`harness.study_boundary`), marked s/u/m
+on the boundary the curves enclose, shaded (its Fig. 7b), on request a second model's sweep
+and curves set beside the first's (`harness.study_second`), then report.md with the Hopf
+table, the cycles, the agreement of the runs with the continuation and with the curves, the
+two boundaries' differences, and the cost of every phase. Branches, families and runs go in
 parallel with `Parallel`; an interrupted study resumes (`resume=True`) from the pieces it
 finished.
 """
@@ -25,10 +28,13 @@ from .analysis import (BranchRequest, BranchRun, branch_from_record, branch_sett
 from .cycles import FamilyOptions
 from .fmi.embedded import DEFAULT_MODEL, embedded_fmu
 from .parallel import Parallel
-from .results import write_text_atomic
+from .results import write_json_atomic, write_text_atomic
 from .resume import prepare_folder
 from .settle import SettleOptions
+from .study_boundary import BOUNDARY_FILE, BoundaryRuns, boundary_section, run_boundary
 from .study_cycles import CYCLES, StudyCycles, cycles_table, run_study_cycles
+from .study_second import (COMPARE_FILE, SECOND_FOLDER, compare_boundaries, compare_section,
+                           second_fmu)
 from .verify import (VerifyOptions, VerifyRequest, agreement_table, compare, run_verify,
                      verify_document, write_verify)
 
@@ -62,10 +68,30 @@ class StudyPlan:
     hopf_curves: bool = True  # the sweep's Hopf points continued in two parameters (Fig. 7b)
     cycles: str = "branch"  # limit cycles of: "none", "branch" (the one branch), "all"
     cycle_options: FamilyOptions = FamilyOptions()
+    # runs either side of the curves: at this many levels of `across`, each crossing of a
+    # curve gets a run boundary_margin (relative) below and above it in `parameter`; 0: none
+    boundary_runs: int = 3
+    boundary_margin: float = MARGIN
+    # another FMU with the same parameters (an embedded model's name or a path), whose sweep
+    # and curves are set beside these; second_values: its settings that differ from `values`
+    second_model: Optional[str] = None
+    second_values: Mapping[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.cycles not in CYCLES:
             raise ValueError(f"cycles {self.cycles!r}: choose from {', '.join(CYCLES)}")
+        if isinstance(self.boundary_runs, bool) or not isinstance(self.boundary_runs, int) \
+                or self.boundary_runs < 0:
+            raise ValueError(f"boundary_runs must be a whole number of levels (0: none), got "
+                             f"{self.boundary_runs!r}")
+        if not 0 < self.boundary_margin < 0.5:
+            raise ValueError(f"boundary_margin must be a fraction in (0, 0.5), got "
+                             f"{self.boundary_margin!r}")
+        if self.second_values and not self.second_model:
+            raise ValueError("second_values without a second_model to set them on")
+        if self.second_model and not self.hopf_curves:
+            raise ValueError(f"second_model {self.second_model!r}: the boundaries compared are "
+                             "Hopf curves, so hopf_curves must be on")
 
 
 # TrailingWheel's Hopf points in (V, c) have a closed form (docs/trailing_wheel.md); its
@@ -151,7 +177,11 @@ def run_study(out: Path, model: str = DEFAULT_MODEL, progress: bool = True,
         fmu, ((plan.parameter, tuple(sweep_values(glo, ghi, gn))),
               (plan.across, tuple(sweep_values(alo, ahi, an)))),
         {k: v for k, v in plan.values.items() if k != plan.across}, plan.verify)
-    prepare_folder(out, "study", {"plan": asdict(plan), **branch_settings(request)}, resume, overwrite)
+    second = _second_request(plan, request)
+    settings = {"plan": asdict(plan), **branch_settings(request)}
+    if second is not None:  # the second FMU by path and GUID too
+        settings["second"] = branch_settings(second)
+    prepare_folder(out, "study", settings, resume, overwrite)
     final = overwrite or resume  # the documents built from the pieces are redone on resume
 
     t0 = time.perf_counter()
@@ -171,8 +201,15 @@ def run_study(out: Path, model: str = DEFAULT_MODEL, progress: bool = True,
     grid = run_verify(verify_request, progress=progress, out=out, overwrite=overwrite,
                       parallel=parallel, resume=resume)
     write_verify(grid, out, overwrite=final)
-    plots.draw_all(out, names=["boundary"], overwrite=True)  # Fig. 7b now with the s/u/m runs
     t3 = time.perf_counter()
+    beside = _boundary_phase(plan, fmu, curves, out, parallel, resume, overwrite, progress, final)
+    plots.draw_all(out, names=["boundary"], overwrite=True)  # Fig. 7b now with the s/u/m runs
+    t4 = time.perf_counter()
+    compared = (_second_phase(plan, second, curves, out, parallel, resume, overwrite, progress,
+                              final) if second is not None else None)
+    if compared is None and overwrite:  # an earlier study's comparison is not this one's
+        (out / COMPARE_FILE).unlink(missing_ok=True)
+    t5 = time.perf_counter()
 
     phases = [
         Phase(f"one branch (settle {branch_run.seconds.get('settle', 0.0):.3g} s)", t1 - t0,
@@ -190,10 +227,18 @@ def run_study(out: Path, model: str = DEFAULT_MODEL, progress: bool = True,
               sum(r["seconds"] for r in grid.runs), _sum_calls([r["calls"] for r in grid.runs]),
               len(grid.runs) + len(grid.failed) - len(grid.resumed), len(grid.resumed)),
     ]
+    if beside is not None:
+        phases.append(Phase(f"runs beside the curves ({len(beside.doc['runs'])})", t4 - t3,
+                            sum(r["seconds"] for r in beside.doc["runs"]), _sum_calls(beside.calls),
+                            beside.computed, beside.resumed))
+    if compared is not None:
+        phases.append(Phase(f"second model: {compared[1]['branches']} branches, "
+                            f"{compared[1]['curves']} Hopf curve(s)", t5 - t4, t5 - t4, {},
+                            compared[1]["computed"], compared[1]["resumed"]))
     sweep_doc = json.loads((out / "sweep.json").read_text(encoding="utf-8"))
     comparisons = compare(verify_document(grid), sweep_doc) if sweep.runs else []
     report = _report(plan, fmu, branch_run, sweep, (curves, no_curve), found, grid, comparisons,
-                     phases, parallel)
+                     phases, parallel, beside, compared)
     return write_text_atomic(out / "report.md", report, overwrite=final)
 
 
@@ -211,6 +256,68 @@ def _curves_phase(plan: StudyPlan, request: BranchRequest, sweep, out: Path, fin
     sweep_doc = json.loads((out / "sweep.json").read_text(encoding="utf-8"))
     write_hopf_curves(curves, sweep_doc, out, overwrite=final)
     return curves, no_curve
+
+
+def _boundary_phase(plan: StudyPlan, fmu: Path, curves: Sequence, out: Path, parallel: Parallel,
+                    resume: bool, overwrite: bool, progress: bool, final: bool
+                    ) -> Optional[BoundaryRuns]:
+    """The runs either side of the curves, into boundary_runs.json; None when the plan asks
+    for none or there are no curves to place them by (an earlier study's file is removed
+    then, which would otherwise be drawn on this one's figure)."""
+    if not plan.hopf_curves or not plan.boundary_runs or not curves:
+        if overwrite:
+            (out / BOUNDARY_FILE).unlink(missing_ok=True)
+        return None
+    sweep_doc = json.loads((out / "sweep.json").read_text(encoding="utf-8"))
+    beside = run_boundary(sweep_doc, [c.to_dict() for c in curves], plan.boundary_runs,
+                          plan.boundary_margin, fmu,
+                          {k: v for k, v in plan.values.items() if k != plan.across},
+                          plan.verify, out, parallel, resume, overwrite, progress)
+    write_json_atomic(out / BOUNDARY_FILE, beside.doc, overwrite=final)
+    return beside
+
+
+def _second_request(plan: StudyPlan, request: BranchRequest) -> Optional[BranchRequest]:
+    """The second model's branches: the first's request on its FMU, with its own values."""
+    if not plan.second_model:
+        return None
+    return replace(request, fmu=second_fmu(plan.second_model),
+                   values={**request.values, **plan.second_values})
+
+
+def _second_label(plan: StudyPlan) -> str:
+    """The second model's name, with the settings in which it differs from the first."""
+    name = Path(plan.second_model).stem if plan.second_model else ""
+    changed = ", ".join(f"{k} = {v:g}" for k, v in plan.second_values.items()
+                        if plan.values.get(k) != v)
+    return f"{name} ({changed})" if changed else name
+
+
+def _second_phase(plan: StudyPlan, second: BranchRequest, curves: Sequence, out: Path,
+                  parallel: Parallel, resume: bool, overwrite: bool, progress: bool,
+                  final: bool) -> tuple[dict, dict]:
+    """The second model's sweep and Hopf curves in out/second/ (the same plan and box), and
+    boundary_compare.json and its figure: the document and what the phase found."""
+    folder = out / SECOND_FOLDER
+    sweep = run_sweep(second, plan.across, sweep_values(*plan.sweep), progress=progress,
+                      out=folder, overwrite=overwrite, parallel=parallel, resume=resume)
+    notes = [f"no branch at {plan.across} = {f[plan.across]:g}: {f['error']}" for f in sweep.failed]
+    second_curves: list = []
+    if sweep.runs:
+        write_sweep(sweep, folder, overwrite=final)
+        second_curves, no_curve = _curves_phase(plan, second, sweep, folder, final)
+        notes += [f"no curve from {plan.parameter} = {f[plan.parameter]:g}, {plan.across} = "
+                  f"{f[plan.across]:g}: {f['error']}" for f in no_curve]
+        notes += [f"curve {k}: {c.message}" for k, c in enumerate(second_curves, 1)]
+    lo, hi, _ = plan.sweep
+    box = ((min(plan.start, plan.stop), max(plan.start, plan.stop)), (lo, hi))
+    doc = compare_boundaries([c.to_dict() for c in curves], [c.to_dict() for c in second_curves],
+                             plan.parameter, plan.across, box, (plan.model, _second_label(plan)))
+    write_json_atomic(out / COMPARE_FILE, doc, overwrite=final)
+    plots.draw_all(out, names=["boundary_compare"], overwrite=True)
+    return doc, {"fmu": str(second.fmu), "branches": len(sweep.runs), "curves": len(second_curves),
+                 "notes": notes, "resumed": len(sweep.resumed),
+                 "computed": len(sweep.runs) + len(sweep.failed) - len(sweep.resumed)}
 
 
 def _curves_section(plan: StudyPlan, curves: Sequence, no_curve: Sequence[dict]) -> list[str]:
@@ -263,7 +370,8 @@ def _cycles_section(plan: StudyPlan, branch_run: BranchRun, found: StudyCycles) 
 
 
 def _report(plan: StudyPlan, fmu: Path, branch_run: BranchRun, sweep, curves, found: StudyCycles,
-            grid, comparisons, phases: Sequence[Phase], parallel: Parallel) -> str:
+            grid, comparisons, phases: Sequence[Phase], parallel: Parallel,
+            beside: Optional[BoundaryRuns], compared: Optional[tuple[dict, dict]]) -> str:
     fixed = ", ".join(f"{k} = {v:g}" for k, v in plan.values.items()) or "model defaults"
     # an FMU rebuilt while the study ran would mix two models' results
     guids = sorted({branch_run.fmu["guid"], *(r.fmu["guid"] for r in sweep.runs),
@@ -317,6 +425,8 @@ def _report(plan: StudyPlan, fmu: Path, branch_run: BranchRun, sweep, curves, fo
         *[f"- no run at " + ", ".join(f"{k} = {f[k]:g}" for k, _ in grid.request.axes) + f": {f['error']}"
           for f in grid.failed],
         "",
+        *boundary_section(beside.doc if beside is not None else None),
+        *(compare_section(*compared) if compared is not None else []),
         "## Cost",
         "",
         f"Work ran in {workers}. Wall seconds are this invocation's; task seconds add up every "

@@ -19,6 +19,7 @@ from typing import Any, Mapping
 from .cycles import FamilyOptions
 from .errors import FmuError, StudyFileError, closest_names
 from .fmi.archive import check_fmu
+from .fmi.embedded import embedded_fmus
 from .settle import SettleOptions
 from .study import StudyPlan
 from .study_cycles import CYCLES
@@ -39,8 +40,16 @@ TOP = {
                    "true stability boundary, through its nose",
     "cycles": "limit cycles born at the Hopf points of: \"branch\" (the one branch), \"all\" "
               "(every branch of the sweep too) or \"none\"",
+    "boundary_runs": "time-domain runs either side of the Hopf curves, at this many levels of "
+                     "across (0: none)",
+    "boundary_margin": "how far either side of a curve those runs sit, relative to the "
+                       "parameter's value there",
+    "second_model": "another FMU with the same parameters (an embedded model's name or a path, "
+                    "relative to this file) whose boundary is set beside this one",
 }
 VALUES = "fixed settings: NAME = VALUE for parameters or inputs of the FMU"
+SECOND_VALUES = ("the second model's settings that differ from [values] (NAME = VALUE; "
+                 "only with second_model)")
 OPTIONS = {
     "verify": {
         "output": "the state or variable whose oscillation is classified (absent: the first state)",
@@ -120,9 +129,12 @@ def write_config(plan: StudyPlan, fmu: Path) -> str:
              ""]
     top = {**dataclasses.asdict(plan), "fmu": str(fmu)}
     for key, comment in TOP.items():
-        lines += [f"# {comment}", f"{key} = {_toml(top[key])}"]
-    lines += ["", f"# {VALUES}", "[values]"]
-    lines += [f"{_key(k)} = {_toml(float(v))}" for k, v in plan.values.items()]
+        lines += [f"# {comment}", f"# {key} = \"...\"" if top[key] is None
+                  else f"{key} = {_toml(top[key])}"]
+    for table, values, comment in (("values", plan.values, VALUES),
+                                   ("second_values", plan.second_values, SECOND_VALUES)):
+        lines += ["", f"# {comment}", f"[{table}]"]
+        lines += [f"{_key(k)} = {_toml(float(v))}" for k, v in values.items()]
     tables = {"settle": plan.settle, "settle.integrator": plan.settle.integrator,
               "verify": plan.verify, "verify.window": plan.verify.window,
               "verify.settle": plan.verify.settle,
@@ -210,16 +222,50 @@ def _choice(path: Path, key: str, value: str, choices: tuple[str, ...]) -> str:
     return value
 
 
-def _check_fmu(path: Path, fmu: Path):
+def _check_fmu(path: Path, fmu: Path, key: str = "fmu"):
     if not fmu.exists():
         near = closest_names(fmu.name, [p.name for p in fmu.parent.glob("*.fmu")]) \
             if fmu.parent.is_dir() else []
         hint = f"; did you mean {', '.join(map(repr, near))} (in {fmu.parent})?" if near else ""
-        raise _fail(path, "fmu", f"{fmu}: no such file or folder{hint}")
+        raise _fail(path, key, f"{fmu}: no such file or folder{hint}")
     try:
         return check_fmu(fmu)
     except FmuError as exc:
-        raise _fail(path, "fmu", str(exc)) from None
+        raise _fail(path, key, str(exc)) from None
+
+
+def _relative_fmu(path: Path, value: str) -> Path:
+    fmu = Path(value).expanduser()
+    return fmu if fmu.is_absolute() else path.parent / fmu
+
+
+def _check_names(path: Path, fmu: Path, md, checks) -> None:
+    """Every (key, variable name) of `checks` a variable of the model description `md`."""
+    names = [v.name for v in md.modelVariables]
+    for key, name in checks:
+        if name not in names:
+            hint = closest_names(name, names)
+            did = f"; did you mean {', '.join(map(repr, hint))}?" if hint else ""
+            raise StudyFileError(path, f"key {key!r}: variable {name!r}: no such variable in "
+                                 f"the model description of {fmu}{did}")
+
+
+def _second(path: Path, doc: Mapping[str, Any]) -> tuple[Any, dict[str, float], Any, Any]:
+    """second_model (an embedded model's name as it is, a path made absolute), its values,
+    its FMU and model description (None without a second model)."""
+    values = doc.get("second_values", {})
+    if not isinstance(values, dict):
+        raise _fail(path, "second_values", "expected a table of NAME = VALUE")
+    values = {k: _number(path, f"second_values.{k}", v) for k, v in values.items()}
+    model = doc.get("second_model")
+    if model is None:
+        return None, values, None, None
+    if not isinstance(model, str):
+        raise _fail(path, "second_model", f"expected a string, got {model!r}")
+    embedded = embedded_fmus()
+    fmu = embedded[model] if model in embedded else _relative_fmu(path, model)
+    md = _check_fmu(path, fmu, "second_model")
+    return (model if model in embedded else str(fmu)), values, fmu, md
 
 
 def read_config(path: Path | str) -> tuple[Path, StudyPlan]:
@@ -231,7 +277,7 @@ def read_config(path: Path | str) -> tuple[Path, StudyPlan]:
         raise StudyFileError(path, "no such study file") from None
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise StudyFileError(path, f"not a readable TOML file: {exc}") from None
-    known = [*TOP, "values", "settle", "verify", "cycle_options"]
+    known = [*TOP, "values", "second_values", "settle", "verify", "cycle_options"]
     _unknown(path, doc, known, "")
     for key in ("fmu", "parameter", "start", "stop", "across", "sweep", "grid"):
         if key not in doc:
@@ -241,16 +287,40 @@ def read_config(path: Path | str) -> tuple[Path, StudyPlan]:
     for key in ("fmu", "model", "parameter", "across", "plot_state", "cycles"):
         if key in doc and not isinstance(doc[key], str):
             raise _fail(path, key, f"expected a string, got {doc[key]!r}")
-    fmu = Path(doc["fmu"]).expanduser()
-    fmu = fmu if fmu.is_absolute() else path.parent / fmu
+    fmu = _relative_fmu(path, doc["fmu"])
     md = _check_fmu(path, fmu)
+    second_model, second_values, second_fmu, second_md = _second(path, doc)
     grid = doc["grid"]
     if not isinstance(grid, list) or len(grid) != 2:
         raise _fail(path, "grid", f"expected two ranges [[LO, HI, N], [LO, HI, N]], got {grid!r}")
     values = doc.get("values", {})
     if not isinstance(values, dict):
         raise _fail(path, "values", "expected a table of NAME = VALUE")
-    plan = StudyPlan(
+    try:
+        plan = _plan(path, doc, fmu, values, grid, second_model, second_values)
+    except StudyFileError:
+        raise
+    except ValueError as exc:  # the plan's own checks of its values
+        raise StudyFileError(path, str(exc)) from None
+    checks = [("parameter", plan.parameter), ("across", plan.across),
+              *((f"values.{k}", k) for k in plan.values)]
+    if plan.plot_state != "norm":
+        checks.append(("plot_state", plan.plot_state))
+    if plan.verify.output is not None:
+        checks.append(("verify.output", plan.verify.output))
+    _check_names(path, fmu, md, checks)
+    if second_md is not None:
+        _check_names(path, second_fmu, second_md,
+                     [("parameter", plan.parameter), ("across", plan.across),
+                      *((f"values.{k}", k) for k in plan.values if k not in second_values),
+                      *((f"second_values.{k}", k) for k in second_values)])
+    return fmu, plan
+
+
+def _plan(path: Path, doc: Mapping[str, Any], fmu: Path, values: Mapping[str, Any], grid: list,
+          second_model: Any, second_values: dict[str, float]) -> StudyPlan:
+    """The StudyPlan of the study file's keys (ValueError from the plan's own checks)."""
+    return StudyPlan(
         model=doc.get("model", fmu.stem), parameter=doc["parameter"],
         start=_number(path, "start", doc["start"]), stop=_number(path, "stop", doc["stop"]),
         across=doc["across"], sweep=_range(path, "sweep", doc["sweep"]),
@@ -262,18 +332,9 @@ def read_config(path: Path | str) -> tuple[Path, StudyPlan]:
         hopf_curves=doc.get("hopf_curves", StudyPlan.hopf_curves),
         cycles=_choice(path, "cycles", doc.get("cycles", StudyPlan.cycles), CYCLES),
         cycle_options=_options(path, doc.get("cycle_options", {}), FamilyOptions(),
-                               "cycle_options"))
-    names = [v.name for v in md.modelVariables]
-    checks = [("parameter", plan.parameter), ("across", plan.across),
-              *((f"values.{k}", k) for k in plan.values)]
-    if plan.plot_state != "norm":
-        checks.append(("plot_state", plan.plot_state))
-    if plan.verify.output is not None:
-        checks.append(("verify.output", plan.verify.output))
-    for key, name in checks:
-        if name not in names:
-            hint = closest_names(name, names)
-            did = f"; did you mean {', '.join(map(repr, hint))}?" if hint else ""
-            raise StudyFileError(path, f"key {key!r}: variable {name!r}: no such variable in "
-                                 f"the model description of {fmu}{did}")
-    return fmu, plan
+                               "cycle_options"),
+        boundary_runs=_typed(path, "boundary_runs", doc.get("boundary_runs", StudyPlan.boundary_runs),
+                             StudyPlan.boundary_runs),
+        boundary_margin=_number(path, "boundary_margin",
+                                doc.get("boundary_margin", StudyPlan.boundary_margin)),
+        second_model=second_model, second_values=second_values)

@@ -42,7 +42,7 @@ from .fmi.archive import check_fmu
 from .fmi.isolation import IsolatedFmuSystem, IsolationOptions, open_system, should_isolate
 from .fmi.system import FmuSystem
 from .parallel import Parallel, run_tasks
-from .plots import interval_edges
+from .hopf_region import interval_edges
 from .results import save_figure, write_json_atomic
 from .resume import load_finished, plain
 from .settle import SettleOptions, settle
@@ -285,29 +285,40 @@ def run_verify(request: VerifyRequest, progress: bool = False, out: Optional[Pat
         if problem:
             raise FmuError(request.fmu, f"verify cannot use Co-Simulation: {problem}")
     points = request.points()
+    records, resumed = run_points([RunSpec(request.fmu, p, dict(request.values), request.options,
+                                           request.isolate, request.isolation) for p in points],
+                                  progress, out, overwrite, parallel, resume)
+    runs = [r for r in records if "error" not in r]
+    fmu = runs[0]["fmu"] if runs else {"path": str(request.fmu), "guid": check_fmu(request.fmu).guid}
+    return VerifyRun(request, fmu, runs, [r for r in records if "error" in r], resumed)
+
+
+def run_points(specs: Sequence[RunSpec], progress: bool = False, out: Optional[Path] = None,
+               overwrite: bool = False, parallel: Parallel = Parallel(), resume: bool = False
+               ) -> tuple[list[dict[str, Any]], list[dict[str, float]]]:
+    """The runs of any list of points (a grid's, or the study's beside its Hopf curves), in
+    their order: a verify.json run or {"error": ...} each, and the points read back. Each
+    finished run is written to out/runs/ at once; with `resume` those found there are read
+    back instead of computed (failures are retried)."""
     done: dict[int, dict[str, Any]] = {}
     resumed = []
     if resume and out is not None:
-        for i, point in enumerate(points):
-            doc = load_finished(run_file(out, point))
+        for i, spec in enumerate(specs):
+            doc = load_finished(run_file(out, spec.point))
             if doc is not None:
                 done[i] = doc
-                resumed.append(point)
-    todo = [i for i in range(len(points)) if i not in done]
+                resumed.append(dict(spec.point))
+    todo = [i for i in range(len(specs)) if i not in done]
 
     def finished(k: int, record: dict[str, Any]) -> None:
         i = todo[k]
         done[i] = record
         if out is not None and "error" not in record:
-            write_json_atomic(run_file(out, points[i]), record, overwrite)
+            write_json_atomic(run_file(out, specs[i].point), record, overwrite)
 
-    specs = [RunSpec(request.fmu, points[i], dict(request.values), request.options, request.isolate,
-                     request.isolation) for i in todo]
-    run_tasks(verify_task, specs, finished, parallel, progress, description="time-domain runs")
-    records = [done[i] for i in range(len(points))]
-    runs = [r for r in records if "error" not in r]
-    fmu = runs[0]["fmu"] if runs else {"path": str(request.fmu), "guid": check_fmu(request.fmu).guid}
-    return VerifyRun(request, fmu, runs, [r for r in records if "error" in r], resumed)
+    run_tasks(verify_task, [specs[i] for i in todo], finished, parallel, progress,
+              description="time-domain runs")
+    return [done[i] for i in range(len(specs))], resumed
 
 
 def verify_settings(request: VerifyRequest) -> dict[str, Any]:

@@ -91,7 +91,7 @@ def test_verify_takes_one_or_two_grid_axes(trailing_wheel_fmu: Path, tmp_path: P
 
 def test_plot_of_a_folder_without_results_says_so(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     assert main(["plot", str(tmp_path)]) == 1
-    assert "no branch.json, sweep.json or verify.json" in capsys.readouterr().err
+    assert "no branch.json, sweep.json, verify.json or cycles_<k>.json" in capsys.readouterr().err
 
 
 def test_continue_needs_the_parameter_with_an_own_fmu(trailing_wheel_fmu: Path, tmp_path: Path,

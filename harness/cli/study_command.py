@@ -12,8 +12,9 @@ from ..fmi.embedded import DEFAULT_MODEL, embedded_fmu
 from ..study import PLANS, StudyPlan, plan_with, run_study
 from ..study_cycles import CYCLES
 from ..study_file import read_config, write_config
-from .arguments import (add_output_arguments, add_resume_arguments, add_settle_arguments, parallel,
-                        parse_range, settle_options)
+from ..study_second import second_fmu
+from .arguments import (add_output_arguments, add_resume_arguments, add_set_argument,
+                        add_settle_arguments, assignments, parallel, parse_range, settle_options)
 from .command import Command, interruptible
 
 
@@ -41,12 +42,64 @@ def add_study_arguments(parser: argparse.ArgumentParser) -> None:
                              "the one branch (drawn above it in branch.png), every branch of the "
                              "sweep too (and amplitude_map.png), or none (default: the plan's, "
                              "branch)")
+    parser.add_argument("--boundary-runs", type=_levels, default=None, metavar="N",
+                        help="time-domain runs either side of the Hopf curves at N levels of the "
+                             "second parameter, 0 for none (default: the plan's, 3)")
+    parser.add_argument("--boundary-margin", type=_fraction, default=None, metavar="FRACTION",
+                        help="how far either side of a curve those runs sit, relative to the "
+                             "parameter there (default: the plan's, 0.02)")
+    parser.add_argument("--second-model", default=None, metavar="NAME|PATH",
+                        help="another FMU with the same parameters (an embedded model, e.g. "
+                             "NoseGearModes10, or a path): its sweep and Hopf curves in "
+                             "OUT/second/, both boundaries in boundary_compare.png and report.md")
+    add_set_argument(parser, "a setting of the second model that differs from the study's; "
+                             "repeatable", flag="--second-set", dest="second_set")
     add_output_arguments(parser, default=Path("out/study"))
     add_resume_arguments(parser, jobs=os.cpu_count() or 1,
                          jobs_help="worker processes for branches and runs (default: one per "
                                    "CPU, %(default)s here; the results do not depend on it)")
     add_settle_arguments(parser, " (where each branch starts; the plan's or study file's "
                                     "[settle] otherwise)")
+
+
+def _levels(text: str) -> int:
+    try:
+        count = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number of levels, got {text!r}") from None
+    if count < 0:
+        raise argparse.ArgumentTypeError(f"expected 0 (no runs) or more levels, got {text!r}")
+    return count
+
+
+def _fraction(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a fraction such as 0.02, got {text!r}") from None
+    if not 0 < value < 0.5:
+        raise argparse.ArgumentTypeError(f"expected a fraction in (0, 0.5), got {text!r}")
+    return value
+
+
+def _boundary_options(args: argparse.Namespace, plan: StudyPlan) -> StudyPlan:
+    """`plan` with the runs beside the curves and the second model the arguments ask for."""
+    second_values = assignments(args.second_set, "--second-set")
+    if second_values and not (args.second_model or plan.second_model):
+        raise argparse.ArgumentTypeError("--second-set: give --second-model too")
+    if args.second_model is not None:
+        try:
+            second_fmu(args.second_model)  # a clear error now, not after the first model's study
+        except FileNotFoundError as exc:
+            raise argparse.ArgumentTypeError(f"--second-model: {exc}") from None
+    try:
+        return replace(plan, boundary_runs=plan.boundary_runs if args.boundary_runs is None
+                       else args.boundary_runs,
+                       boundary_margin=args.boundary_margin or plan.boundary_margin,
+                       second_model=args.second_model or plan.second_model,
+                       second_values=second_values or plan.second_values)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _study_plan(args: argparse.Namespace, plan: StudyPlan) -> StudyPlan:
@@ -82,6 +135,7 @@ def run_study_command(args: argparse.Namespace) -> int:
     plan = replace(_study_plan(args, plan), settle=settle_options(args, plan.settle),
                    cycles=args.cycles or plan.cycles,
                    hopf_curves=plan.hopf_curves if args.hopf_curves is None else args.hopf_curves)
+    plan = _boundary_options(args, plan)
     if args.write_config:
         print(write_config(plan, fmu), end="")
         return 0
