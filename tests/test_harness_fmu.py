@@ -95,6 +95,27 @@ def test_jac_p_by_central_differences_matches_the_hand_derivative(model, trailin
     np.testing.assert_allclose(Jp, np.column_stack([dV, de]), rtol=1e-7, atol=1e-9)
 
 
+def test_linearise_many_is_f_jac_x_and_jac_p_point_by_point(model, trailing_wheel):
+    """The batch a periodic orbit's collocation asks for: the same numbers as the calls one
+    point at a time (TrailingWheel has no inner solver, so to the bit), the f_p columns by
+    central differences matching the hand derivative as jac_p's do, and the calls counted."""
+    system = FmuSystem(model, ["V", "e"])
+    X, p = np.array(POINTS), np.array([10.0, 0.1])
+    before = model.counters.f, model.counters.jac_x, model.counters.jac_p
+    F, A, P = system.linearise_many(X, p)
+    assert (model.counters.f - before[0], model.counters.jac_x - before[1],
+            model.counters.jac_p - before[2]) == (3, 3, 3)
+    assert F.shape == (3, 3) and A.shape == (3, 3, 3) and P.shape == (3, 3, 2)
+    for k, x in enumerate(X):
+        assert np.array_equal(F[k], system.f(x, p)) and np.array_equal(A[k], system.jac_x(x, p))
+        np.testing.assert_array_equal(P[k], system.jac_p(x, p))
+    psi, w, Fy = X[2]
+    q = trailing_wheel.params(V=10.0)
+    dV = [0.0, 0.0, (q["Cfa"] * np.sin(psi) - np.cos(psi) * Fy) / q["sigma"]]
+    np.testing.assert_allclose(P[2, :, 0], dV, rtol=1e-7, atol=1e-9)
+    assert system.linearise_many(X[:0], p)[0].shape == (0, 3)
+
+
 def test_pinned_state_leaves_the_state_vector(model, trailing_wheel):
     """Pinning psi (as the paper pinned the runway velocity): x = (psi_dot, Fy), psi from p."""
     system = FmuSystem(model, ["V", "psi"])

@@ -229,8 +229,50 @@ class FmuSystem:
         return self._derivatives(x, p)
 
     def f_many(self, X: Array, p: Array) -> Array:
-        """f at each row of X, (m, n): the System's batch of evaluations."""
-        return np.array([self.f(x, p) for x in np.asarray(X, dtype=float)]).reshape(-1, self.n)
+        """f at each row of X, (m, n): the System's batch of evaluations, in one compiled loop
+        (the parameters pushed once)."""
+        X = np.asarray(X, dtype=float).reshape(-1, self.n)
+        self.counters.f += len(X)
+        return self._derivatives_many(X, p)
+
+    def _derivatives_many(self, X: Array, p: Array) -> Array:
+        if not len(X):
+            return np.empty((0, self.n))
+        states = np.repeat(self._full_state(X[0], p)[None, :], len(X), axis=0)
+        states[:, self._free] = X
+        return self._evaluate(states, p)
+
+    def linearise_many(self, X: Array, p: Array) -> tuple[Array, Array, Array]:
+        """f, f_x and f_p at each row of X: (m, n), (m, n, n), (m, n, len(p)), as `f`, `jac_x`
+        and `jac_p` give them point by point, but f and the finite-difference columns of f_p
+        in one compiled loop over all points each (a periodic orbit's collocation points)."""
+        X = np.asarray(X, dtype=float).reshape(-1, self.n)
+        p = np.asarray(p, dtype=float)
+        m = len(X)
+        F = self.f_many(X, p)
+        A = np.empty((m, self.n, self.n))
+        P = np.empty((m, self.n, p.size))
+        self.counters.jac_p += m
+        exact = self.model.provides_directional_derivative and self.jacobian_method == "directional"
+        seeded = [i for i, b in enumerate(self.bindings) if exact and b.kind in ("input", "state")]
+        for k, x in enumerate(X):
+            A[k] = self.jac_x(x, p)
+            # right after f_x at the same states: an FMU that caches its Jacobian by the
+            # point (the gear) computes it once for both
+            for i in seeded:
+                P[k, :, i] = self._directional([self.bindings[i].value_reference])[:, 0]
+        every_row = ColumnGroups.of(np.ones((m * self.n, 1), dtype=bool))
+        for i, b in enumerate(self.bindings):
+            if i in seeded:
+                continue
+
+            def evaluate(values: Array, i: int = i) -> Array:
+                return np.array([self._derivatives_many(X, np.concatenate([p[:i], v, p[i + 1:]]))
+                                 .ravel() for v in values])
+
+            P[:, :, i] = self._fd(evaluate, p[i:i + 1], np.array([b.nominal]),
+                                  self.jacobian.parameter_method, every_row)[:, 0].reshape(m, self.n)
+        return F, A, P
 
     def outputs(self, x: Array, p: Array, names: Sequence[str]) -> Array:
         """Values of the variables `names` (outputs or any other variable) at (x, p)."""
