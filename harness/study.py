@@ -47,6 +47,8 @@ L1_MEANING = (
     "on the smallest nonlinearity at the equilibrium: a damper whose |w| is smoothed over w0 "
     "gives l1 ~ 1/w0 (docs/damper_smoothing.md), so it does not measure how large the "
     "oscillation gets; the limit cycles do.")
+CODIM2 = {"GH": "generalised Hopf: l1 = 0, the criticality changes", "BT": "Bogdanov-Takens",
+          "ZH": "zero-Hopf", "HH": "double Hopf"}
 MARGIN = 0.02  # runs nearer the boundary than this (relative, in the parameter) may be 'm'
 
 
@@ -191,7 +193,7 @@ def run_study(out: Path, model: str = DEFAULT_MODEL, progress: bool = True,
                       overwrite=overwrite, parallel=parallel, resume=resume)
     write_sweep(sweep, out, overwrite=final)
     t_sweep = time.perf_counter()
-    curves, no_curve = _curves_phase(plan, request, sweep, out, final)
+    curves, no_curve, on = _curves_phase(plan, request, sweep, out, final, parallel.jobs)
     t_curves = time.perf_counter()
     found = run_study_cycles(plan.cycles, out, fmu, plan.across, plan.cycle_options, parallel,
                              resume, progress)
@@ -237,25 +239,27 @@ def run_study(out: Path, model: str = DEFAULT_MODEL, progress: bool = True,
                             compared[1]["computed"], compared[1]["resumed"]))
     sweep_doc = json.loads((out / "sweep.json").read_text(encoding="utf-8"))
     comparisons = compare(verify_document(grid), sweep_doc) if sweep.runs else []
-    report = _report(plan, fmu, branch_run, sweep, (curves, no_curve), found, grid, comparisons,
+    report = _report(plan, fmu, branch_run, sweep, (curves, no_curve, on), found, grid, comparisons,
                      phases, parallel, beside, compared)
     return write_text_atomic(out / "report.md", report, overwrite=final)
 
 
-def _curves_phase(plan: StudyPlan, request: BranchRequest, sweep, out: Path, final: bool
-                  ) -> tuple[list, list[dict]]:
+def _curves_phase(plan: StudyPlan, request: BranchRequest, sweep, out: Path, final: bool,
+                  jobs: int = 1) -> tuple[list, list[dict], list[dict]]:
     """The sweep's Hopf points continued as curves in (parameter, across) within the plan's
-    box, written as hopf_curve_<k>.json (Fig. 7b is drawn from them); none unless asked."""
+    box (with 2 jobs, the two halves of a curve at once), written as hopf_curve_<k>.json
+    (Fig. 7b is drawn from them), and how far each sweep Hopf point lies from them
+    (`hopf_curves.on_curves`); none unless asked."""
     if not plan.hopf_curves or not sweep.runs:
-        return [], []
-    from .hopf_curves import CurveRequest, hopf_curves, write_hopf_curves
+        return [], [], []
+    from .hopf_curves import CurveRequest, hopf_curves, on_curves, write_hopf_curves
 
     lo, hi, _ = plan.sweep
     bounds = ((min(plan.start, plan.stop), max(plan.start, plan.stop)), (lo, hi))
-    curves, no_curve = hopf_curves(request, sweep, CurveRequest(bounds=bounds))
+    curves, no_curve = hopf_curves(request, sweep, CurveRequest(bounds=bounds), jobs=jobs)
     sweep_doc = json.loads((out / "sweep.json").read_text(encoding="utf-8"))
     write_hopf_curves(curves, sweep_doc, out, overwrite=final)
-    return curves, no_curve
+    return curves, no_curve, on_curves(request, sweep, curves, bounds)
 
 
 def _boundary_phase(plan: StudyPlan, fmu: Path, curves: Sequence, out: Path, parallel: Parallel,
@@ -305,7 +309,8 @@ def _second_phase(plan: StudyPlan, second: BranchRequest, curves: Sequence, out:
     second_curves: list = []
     if sweep.runs:
         write_sweep(sweep, folder, overwrite=final)
-        second_curves, no_curve = _curves_phase(plan, second, sweep, folder, final)
+        second_curves, no_curve, _ = _curves_phase(plan, second, sweep, folder, final,
+                                                   parallel.jobs)
         notes += [f"no curve from {plan.parameter} = {f[plan.parameter]:g}, {plan.across} = "
                   f"{f[plan.across]:g}: {f['error']}" for f in no_curve]
         notes += [f"curve {k}: {c.message}" for k, c in enumerate(second_curves, 1)]
@@ -320,9 +325,11 @@ def _second_phase(plan: StudyPlan, second: BranchRequest, curves: Sequence, out:
                  "computed": len(sweep.runs) + len(sweep.failed) - len(sweep.resumed)}
 
 
-def _curves_section(plan: StudyPlan, curves: Sequence, no_curve: Sequence[dict]) -> list[str]:
-    """The report's Hopf curves: how each runs, and its turning points in the load (TP: the
-    lightest or heaviest load on the curve, the nose of the unstable region)."""
+def _curves_section(plan: StudyPlan, curves: Sequence, no_curve: Sequence[dict],
+                    on: Sequence[dict]) -> list[str]:
+    """The report's Hopf curves: how each runs, its turning points in the load (TP: the
+    lightest or heaviest load on the curve, the nose of the unstable region), its
+    codimension-2 points, and how far the sweep's Hopf points lie from the curves."""
     if not plan.hopf_curves:
         return []
     lines = [f"## Hopf curves in ({plan.parameter}, {plan.across}): {len(curves)}", "",
@@ -336,8 +343,24 @@ def _curves_section(plan: StudyPlan, curves: Sequence, no_curve: Sequence[dict])
                          f"{pt.params[plan.across]:.6g} at {plan.parameter} = "
                          f"{pt.params[plan.parameter]:.6g}** (TP; the nose of the region when "
                          "the unstable side is beyond it)")
+    for k, curve in enumerate(curves, 1):
+        for pt in curve.points:
+            if pt.label in CODIM2:
+                lines.append(f"- {pt.label} ({CODIM2[pt.label]}) on curve {k} at "
+                             f"{plan.parameter} = {pt.params[plan.parameter]:.6g}, {plan.across} = "
+                             f"{pt.params[plan.across]:.6g}")
+    if curves and not any(pt.label in CODIM2 for c in curves for pt in c.points):
+        lines.append("- no codimension-2 point (GH, BT, ZH, HH) on the curves")
     lines += [f"- no curve from {plan.parameter} = {f[plan.parameter]:g}, {plan.across} = "
               f"{f[plan.across]:g}: {f['error']}" for f in no_curve]
+    distances = [r["distance"] for r in on if r["distance"] is not None]
+    if distances:
+        lines.append(f"- the sweep's {len(on)} Hopf points lie on the curves within "
+                     f"{max(distances):.2g} of the {plan.parameter} range (each against the curve's "
+                     "own crossing of its level, corrected on the Hopf defining system)")
+    lines += [f"- the Hopf point at {plan.parameter} = {r[plan.parameter]:.6g}, {plan.across} = "
+              f"{r[plan.across]:g} is on no curve" + (f" ({r['error']})" if r.get("error") else "")
+              for r in on if r["distance"] is None]
     return lines + [""]
 
 

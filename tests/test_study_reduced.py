@@ -5,6 +5,7 @@ its figures from the result files."""
 from __future__ import annotations
 
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -173,6 +174,10 @@ def test_boundary_is_the_region_the_hopf_curves_enclose(study: Path, trailing_wh
 
     for hb in sweep["boundary"]:
         assert distance(np.array([hb["V"], hb["c"]])) < 1e-3, hb
+    # the report's check, against each curve's own crossing of the level: the issue's 1e-6
+    found = re.search(r"the sweep's (\d+) Hopf points lie on the curves within (\S+) of the V "
+                      r"range", (study / "report.md").read_text())
+    assert found and int(found[1]) == len(sweep["boundary"]) and float(found[2]) < 1e-6
     unstable = np.array([[0.5 * (lo + hi), b["fixed"]["c"]] for b in sweep["branches"]
                          for lo, hi in _unstable_intervals(b)])
     # inside the box: a point on its edge is on the region's edge too, neither in nor out

@@ -135,7 +135,7 @@ def run_sweep_command(args: argparse.Namespace) -> int:
         bounds = ((min(request.start, request.stop), max(request.start, request.stop)), (lo, hi))
         from ..hopf_curves import CurveRequest, hopf_curves, write_hopf_curves  # only when asked
 
-        curves, no_curve = hopf_curves(request, sweep, CurveRequest(bounds=bounds))
+        curves, no_curve = hopf_curves(request, sweep, CurveRequest(bounds=bounds), jobs=jobs.jobs)
         written += write_hopf_curves(curves, sweep_document(sweep), args.out,
                                      overwrite=args.overwrite or args.resume)
         if not args.quiet:
