@@ -144,9 +144,17 @@ def hopf_curves(request: BranchRequest, sweep: SweepRun, curves: CurveRequest,
 
 def _crossings(curve: HopfCurve, names: Sequence[str], level: float) -> list[tuple[Any, Any, float]]:
     """The segments (a, b, fraction from a) where the curve passes the level of names[1]."""
-    a2 = curve.param(names[1]) - level
-    return [(curve.points[i], curve.points[i + 1], float(a2[i] / (a2[i] - a2[i + 1])))
-            for i in range(len(a2) - 1) if a2[i] == 0.0 or a2[i] * a2[i + 1] < 0.0]
+    a2, pts = curve.param(names[1]) - level, curve.points
+    if len(pts) < 2:
+        return [(pts[0], pts[0], 0.0)] if len(pts) and a2[0] == 0.0 else []
+    found = []
+    for i in range(len(pts)):
+        if a2[i] == 0.0:  # a point on the level (a curve's end on the box's edge, say)
+            j = min(i, len(pts) - 2)
+            found.append((pts[j], pts[j + 1], float(i - j)))
+        elif i + 1 < len(pts) and a2[i] * a2[i + 1] < 0.0:
+            found.append((pts[i], pts[i + 1], float(a2[i] / (a2[i] - a2[i + 1]))))
+    return found
 
 
 def on_curves(request: BranchRequest, sweep: SweepRun, curves: Sequence[HopfCurve],

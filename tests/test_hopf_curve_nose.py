@@ -183,19 +183,23 @@ def test_two_jobs_continue_both_halves_at_once(trailing_wheel_fmu: Path, trailin
     np.testing.assert_allclose(two.param("c"), c_on_curve(q, two.param("V")), rtol=CURVE_REL)
 
 
-def test_every_sweep_hopf_point_lies_on_a_curve(trailing_wheel_fmu: Path) -> None:
-    """The sweep's Hopf points (one at c = 4 below 80 m/s, the curve's start; two at c = 9,
-    which the curve from c = 4 passes over the nose) against the curve's own crossings of
-    their levels, corrected on the defining system: within 1e-6 of the range of V (issue 19;
-    measured 3e-15), where the polyline of the curve points alone sags by up to ~1e-4."""
+@pytest.mark.parametrize("levels, curves_expected", [((4.0, 9.0, 14.0), 1), ((4.0, 9.0), 2)])
+def test_every_sweep_hopf_point_lies_on_a_curve(trailing_wheel_fmu: Path, levels: tuple,
+                                                curves_expected: int) -> None:
+    """The sweep's Hopf points against the curves' own crossings of their levels, corrected
+    on the defining system: within 1e-6 of the range of V (issue 19; measured 3e-15), where
+    the polyline of the curve points alone sags by up to ~1e-4. Up to c = 14 one curve comes
+    from c = 4 over the nose through both Hopf points at c = 9; with the box ending at c = 9
+    the curves end there (UZ), on the Hopf points of that level."""
     from harness.analysis import BranchRequest, run_sweep
     from harness.hopf_curves import hopf_curves, on_curves
 
     request = BranchRequest(trailing_wheel_fmu, "V", 1.0, 80.0, {"c3": 1.0})
-    sweep = run_sweep(request, "c", [4.0, 9.0, 14.0])
-    box = CurveRequest(bounds=((1.0, 80.0), (4.0, 14.0)))
+    sweep = run_sweep(request, "c", list(levels))
+    box = CurveRequest(bounds=((1.0, 80.0), (levels[0], levels[-1])))
     curves, _ = hopf_curves(request, sweep, box)
-    assert len(curves) == 1
+    assert len(curves) == curves_expected
     rows = on_curves(request, sweep, curves, box.bounds)
-    assert [r["c"] for r in rows] == [4.0, 9.0, 9.0]
+    assert [r["c"] for r in rows] == [4.0, 9.0, 9.0]  # no Hopf point below 80 m/s at 14
+    assert all(r["distance"] is not None for r in rows), rows
     assert max(r["distance"] for r in rows) < 1e-6, rows
