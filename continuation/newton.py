@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
-from typing import Optional
+from typing import Callable, Optional
 
 import numpy as np
 import scipy.linalg as sla
@@ -29,6 +29,11 @@ DIVERGENCE = 1e4
 STAGNATION = 0.5
 
 
+# A Broyden update whose denominator is below this would blow the step up: the updates
+# start again from the chord matrix instead.
+BROYDEN_BREAKDOWN = 0.1
+
+
 class StepFailure(RuntimeError):
     """The corrector did not converge (or could not run): the step fails and is retried
     shorter, or the point it was to find is not found."""
@@ -41,6 +46,38 @@ class NewtonResult:
     iterations: int
     jacobian_updates: int
     message: str = ""
+
+
+class Broyden:
+    """Broyden's (good) method on a factorised chord matrix (`solve(b)` = H0^-1 b), as Kelley's
+    brsol: each step is the chord step for the new residual corrected by the rank-one updates
+    of the earlier steps, which are all it keeps (inner products weighted by `weight`). Where
+    the chord contracts slowly the updates learn the few directions in which the matrix is
+    off, and the iteration turns superlinear."""
+
+    def __init__(self, solve: Callable[[Array], Array], weight: Array) -> None:
+        self.solve, self.weight = solve, weight
+        self.steps: list[Array] = []
+        self.norms: list[float] = []
+
+    def step(self, r: Array) -> Array:
+        """The step from the iterate with residual r, the last step returned having been taken."""
+        chord = -self.solve(r)
+        z = chord.copy()
+        s, norms = self.steps, self.norms
+        for j in range(len(s) - 1):
+            z += s[j + 1] * (float(self.weight @ (s[j] * z)) / norms[j])
+        if s:
+            denominator = 1.0 - float(self.weight @ (s[-1] * z)) / norms[-1]
+            if abs(denominator) < BROYDEN_BREAKDOWN:  # start again from the chord step
+                s.clear()
+                norms.clear()
+                z = chord
+            else:
+                z = z / denominator
+        s.append(z)
+        norms.append(float(self.weight @ (z * z)))
+        return z
 
 
 def bordered_matrix(H_u: Array, row: Array) -> Array:
@@ -64,20 +101,28 @@ def solve_bordered(
     residual_tol: float,
     max_iter: int,
     lu: Optional[tuple] = None,
+    broyden: Optional[Array] = None,
 ) -> NewtonResult:
     """Solve H(u) = 0, row . u = c from the guess u; `lu` is an optional factorised
-    bordered matrix to start the chord with. Model failures propagate as EvaluationError."""
+    bordered matrix to start the chord with. With `broyden` (the weights of the unknowns in
+    its inner products) the chord steps are corrected by Broyden's updates, and the matrix
+    is refreshed only where the residual grows. Model failures propagate as EvaluationError."""
     u = np.array(u, dtype=float)
     updates = 0
     fresh = False  # is `lu` the Jacobian at the current iterate?
     if lu is None:
         lu = factor(bordered_matrix(ext.H_u(u), row))
         updates, fresh = 1, True
+
+    def updated(lu: tuple) -> Optional[Broyden]:
+        return None if broyden is None else Broyden(lambda b: sla.lu_solve(lu, b), broyden)
+
+    steps = updated(lu)
     r = np.append(ext.H(u), row @ u - c)
     r0 = np.linalg.norm(r, np.inf)
     rnorm, dprev = r0, np.inf
     for it in range(1, max_iter + 1):
-        du = sla.lu_solve(lu, -r)
+        du = sla.lu_solve(lu, -r) if steps is None else steps.step(r)
         if not np.all(np.isfinite(du)):
             return NewtonResult(u, False, it, updates, "singular corrector matrix")
         u = u + du
@@ -94,9 +139,11 @@ def solve_bordered(
             return NewtonResult(u, True, it, updates)
         if rnew > DIVERGENCE * max(r0, residual_tol):
             return NewtonResult(u, False, it, updates, f"corrector diverged (|f| = {rnew:.3g})")
-        if rnew > residual_tol and (rnew > CONTRACTION * rnorm or fresh):
+        slow = rnew > rnorm if steps is not None else (rnew > CONTRACTION * rnorm or fresh)
+        if rnew > residual_tol and slow:
             # chord too slow (or we already are in full Newton): Jacobian at the new iterate
             lu = factor(bordered_matrix(ext.H_u(u), row))
+            steps = updated(lu)
             updates += 1
             fresh = True
         rnorm, dprev = rnew, dnorm

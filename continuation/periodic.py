@@ -70,7 +70,7 @@ from .collocation import Collocation, CondensedCore, CondensedLU, Evaluation
 from .cycle import CycleBranch, CyclePoint, CycleSpecialPoint
 from .floquet import (critical_multiplier, is_stable_cycle, ns_count, ns_pair, pd_test, resolution,
                       split_trivial, unresolved_modes)
-from .newton import STAGNATION, StepFailure
+from .newton import STAGNATION, Broyden, StepFailure
 from .options import CycleOptions
 from .step_control import StepControl
 from .system import EvaluationError, ExtendedSystem, System, parameter_index
@@ -83,9 +83,6 @@ OnPoint = Callable[[CycleBranch], None]
 DIVERGENCE = 1e6
 # A trivial multiplier further than this from 1 means the mesh is too coarse for the orbit.
 TRIVIAL_WARN = 1e-3
-# A Broyden update whose denominator is below this would blow the step up: the updates
-# start again from the chord matrix instead.
-BROYDEN_BREAKDOWN = 0.1
 # A new orbit whose oscillation is below this fraction of the previous one's has reached
 # the equilibrium (a corrector may also land on the constant orbit there).
 ZERO_AMPLITUDE = 1e-3
@@ -494,7 +491,7 @@ class _CycleContinuation:
         if lu is None:
             lu = self._factor(core, phase, border)
         scale = coll.unknown_scale
-        broyden = None if newton else _Broyden(lu, scale ** 2)
+        broyden = None if newton else Broyden(lu.solve, scale ** 2)
         r = residual(core)
         r0 = rprev = size(r)
         dprev = np.inf
@@ -520,8 +517,8 @@ class _CycleContinuation:
             if newton:
                 lu = self._factor(core, phase, border)
             elif rnorm > rprev:  # the updates do not help: a fresh matrix at this iterate
-                broyden = _Broyden(self._factor(coll.assemble(self.ext, u), phase, border),
-                                   scale ** 2)
+                broyden = Broyden(self._factor(coll.assemble(self.ext, u), phase, border).solve,
+                                  scale ** 2)
             rprev, dprev = rnorm, dnorm
         self.newton_iterations += opts.max_newton_iter
         raise StepFailure(f"corrector not converged in {opts.max_newton_iter} iterations "
@@ -717,38 +714,6 @@ class _CycleContinuation:
             "warnings": list(self.warnings),
         }
         return b
-
-
-class _Broyden:
-    """Broyden's (good) method on a factorised chord matrix H0^-1, as Kelley's brsol: each step
-    is the chord step for the new residual corrected by the rank-one updates of the earlier
-    steps, which are all it keeps (inner products weighted by `weight`). Where the chord
-    contracts slowly the updates learn the few directions in which the matrix is off, and
-    the iteration turns superlinear."""
-
-    def __init__(self, lu: CondensedLU, weight: Array) -> None:
-        self.lu, self.weight = lu, weight
-        self.steps: list[Array] = []
-        self.norms: list[float] = []
-
-    def step(self, r: Array) -> Array:
-        """The step from the iterate with residual r, the last step returned having been taken."""
-        chord = -self.lu.solve(r)
-        z = chord.copy()
-        s, norms = self.steps, self.norms
-        for j in range(len(s) - 1):
-            z += s[j + 1] * (float(self.weight @ (s[j] * z)) / norms[j])
-        if s:
-            denominator = 1.0 - float(self.weight @ (s[-1] * z)) / norms[-1]
-            if abs(denominator) < BROYDEN_BREAKDOWN:  # start again from the chord step
-                s.clear()
-                norms.clear()
-                z = chord
-            else:
-                z = z / denominator
-        s.append(z)
-        norms.append(float(self.weight @ (z * z)))
-        return z
 
 
 def _record(lin: _Linearisation) -> dict[str, list[float]]:
