@@ -270,3 +270,36 @@ def test_a_vendor_fmu_with_declared_dependencies(vendor_fmus):
         x, p = np.array([0.1, -0.2, 0.3, 0.4]), grouped.p0
         assert grouped.column_groups.count == 2
         assert np.array_equal(grouped.jac_x(x, p), dense.jac_x(x, p))
+
+
+def test_linearise_many_is_the_same_on_both_paths(trailing_wheel_fmu):
+    """f, f_x and f_p at many points (a periodic orbit's collocation points): the compiled
+    loop over every point's states and seeds gives the Python path's numbers to the bit,
+    with the same counts."""
+    with FmuModel(trailing_wheel_fmu) as model:
+        pinned = model.state_names[2]
+        X = np.array([[0.01, 0.2], [-0.3, -1.5], [0.7, 3.0]])
+        p = np.array([5.0, 30.0])  # V (finite differences) and the pinned state (a seed)
+        results, calls = {}, {}
+        for path, options in PATHS.items():
+            system = FmuSystem(model, ["V", pinned], jacobian=options)
+            before = model.counters.copy()
+            results[path] = system.linearise_many(X, p)
+            calls[path] = model.counters.since(before)
+        assert all(np.array_equal(a, b) for a, b in zip(results["compiled"], results["python"]))
+        assert calls["compiled"]["directional"] == calls["python"]["directional"] == 3 * (2 + 1)
+        assert calls["compiled"]["jac_x"] == calls["python"]["jac_x"] == 3
+
+
+def test_a_failure_inside_the_compiled_jacobians_names_the_point_and_seed():
+    """fmi2Error from evaluation 8 on: f at 3 points is evaluations 2-4, then each point's
+    two directional derivatives 5-6, 7-8: the second seed of the second point fails, and the
+    error says so, with the FMU's log."""
+    with FmuModel(faulty_fmu(CACHE), start_values={"fault": 5, "fault_at": 8}) as model:
+        system = FmuSystem(model, ["k"])
+        with pytest.raises(FmiCallError) as info:
+            system.linearise_many(np.array([[1.0, 0.0], [0.5, 0.1], [0.2, 0.3]]), np.array([4.0]))
+        assert info.value.function == "fmi2GetDirectionalDerivative"
+        assert info.value.log == ["[logStatusError] injected failure at evaluation 8"]
+        assert "point 2 of 3, seed 2 of 2 in one compiled loop" in str(info.value)
+        assert model.counters.directional == 4

@@ -72,3 +72,22 @@ int fc_directional(fmi2GetDirectionalDerivativeTYPE* directional, fmi2Component 
   }
   return 0;
 }
+
+/* The Jacobians at m state vectors x[k] (rows of nx values): for each, fmi2SetContinuousStates,
+   then the nk directional derivatives of fc_directional into out[k] (nk rows of nu, the
+   columns of that point's Jacobian). Returns 0, or 1 with `stop` filled in: its index is
+   k * (nk + 1) for the states of point k, k * (nk + 1) + 1 + j for its seed j. */
+int fc_jacobians(fmi2SetContinuousStatesTYPE* set_states,
+                 fmi2GetDirectionalDerivativeTYPE* directional, fmi2Component c, size_t nx,
+                 size_t m, const fmi2Real* x, const fmi2ValueReference* unknowns, size_t nu,
+                 const fmi2ValueReference* knowns, size_t nk, fmi2Real* out, fc_stop* stop) {
+  for (size_t k = 0; k < m; ++k) {
+    if (failed(set_states(c, x + k * nx, nx), FC_SET_CONTINUOUS_STATES, k * (nk + 1), stop))
+      return 1;
+    if (fc_directional(directional, c, unknowns, nu, knowns, nk, out + k * nk * nu, stop)) {
+      stop->index += k * (nk + 1) + 1;
+      return 1;
+    }
+  }
+  return 0;
+}

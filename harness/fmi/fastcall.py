@@ -66,7 +66,9 @@ def _load() -> tuple[Optional[CDLL], str]:
                                    c_void_p, c_void_p, c_size_t, POINTER(_Stop)]
     lib.fc_directional.argtypes = [c_void_p, c_void_p, c_void_p, c_size_t, c_void_p, c_size_t,
                                    c_void_p, POINTER(_Stop)]
-    lib.fc_derivatives.restype = lib.fc_directional.restype = c_int
+    lib.fc_jacobians.argtypes = [c_void_p, c_void_p, c_void_p, c_size_t, c_size_t, c_void_p,
+                                 c_void_p, c_size_t, c_void_p, c_size_t, c_void_p, POINTER(_Stop)]
+    lib.fc_derivatives.restype = lib.fc_directional.restype = lib.fc_jacobians.restype = c_int
     return lib, ""
 
 
@@ -133,6 +135,33 @@ class CompiledCalls:
                                               vk.ctypes.data, vk.size, out.ctypes.data, self._stop_ref)
             self.model.counters.directional += stop.index + 1 if failed else vk.size
             return _failure(stop, vk.size, "seed") if failed else None
+
+        self.model.run_compiled("fmi2GetDirectionalDerivative", loop)
+        return out
+
+
+    def jacobians(self, states: Array, unknowns: Sequence[int], knowns: Sequence[int]) -> Array:
+        """[k, j]: d(unknowns)/d(knowns[j]) at the full state vector states[k] (value
+        references), every point's states set and its seeds taken in one loop."""
+        states = np.ascontiguousarray(states, dtype=float)
+        m = len(states)
+        vu, vk = np.asarray(unknowns, dtype=np.uint32), np.asarray(knowns, dtype=np.uint32)
+        out = np.empty((m, vk.size, vu.size))
+        stop, per_point = self._stop, vk.size + 1
+
+        def loop() -> Optional[tuple[str, int, str]]:
+            failed = self._lib.fc_jacobians(
+                self._set_states, self._directional, self.model.component, self.model.n_states,
+                m, states.ctypes.data, vu.ctypes.data, vu.size, vk.ctypes.data, vk.size,
+                out.ctypes.data, self._stop_ref)
+            if not failed:
+                self.model.counters.directional += m * vk.size
+                return None
+            point, within = divmod(stop.index, per_point)
+            self.model.counters.directional += point * vk.size + within  # the failed one too
+            seed = f", seed {within} of {vk.size}" if within else ""
+            return (_FUNCTIONS[stop.reason], stop.status,
+                    f"point {point + 1} of {m}{seed} in one compiled loop (harness.fastcall)")
 
         self.model.run_compiled("fmi2GetDirectionalDerivative", loop)
         return out

@@ -244,8 +244,9 @@ class FmuSystem:
 
     def linearise_many(self, X: Array, p: Array) -> tuple[Array, Array, Array]:
         """f, f_x and f_p at each row of X: (m, n), (m, n, n), (m, n, len(p)), as `f`, `jac_x`
-        and `jac_p` give them point by point, but f and the finite-difference columns of f_p
-        in one compiled loop over all points each (a periodic orbit's collocation points)."""
+        and `jac_p` give them point by point, but f, the directional derivatives and the
+        finite-difference columns of f_p in one compiled loop over all points each (a
+        periodic orbit's collocation points)."""
         X = np.asarray(X, dtype=float).reshape(-1, self.n)
         p = np.asarray(p, dtype=float)
         m = len(X)
@@ -255,12 +256,15 @@ class FmuSystem:
         self.counters.jac_p += m
         exact = self.model.provides_directional_derivative and self.jacobian_method == "directional"
         seeded = [i for i, b in enumerate(self.bindings) if exact and b.kind in ("input", "state")]
-        for k, x in enumerate(X):
-            A[k] = self.jac_x(x, p)
-            # right after f_x at the same states: an FMU that caches its Jacobian by the
-            # point (the gear) computes it once for both
-            for i in seeded:
-                P[k, :, i] = self._directional([self.bindings[i].value_reference])[:, 0]
+        if self._compiled is not None and self.jacobian_method == "directional":
+            self._compiled_jacobians(X, p, seeded, A, P)
+        else:
+            for k, x in enumerate(X):
+                A[k] = self.jac_x(x, p)
+                # right after f_x at the same states: an FMU that caches its Jacobian by the
+                # point (the gear) computes it once for both
+                for i in seeded:
+                    P[k, :, i] = self._directional([self.bindings[i].value_reference])[:, 0]
         every_row = ColumnGroups.of(np.ones((m * self.n, 1), dtype=bool))
         for i, b in enumerate(self.bindings):
             if i in seeded:
@@ -339,6 +343,27 @@ class FmuSystem:
                 J[:, i] = self._fd(evaluate, p[i:i + 1], np.array([b.nominal]),
                                    self.jacobian.parameter_method, self._parameter_column)[:, 0]
         return J
+
+    def _compiled_jacobians(self, X: Array, p: Array, seeded: list[int], A: Array,
+                            P: Array) -> None:
+        """Into A and P[:, :, seeded]: f_x and the exact f_p columns at every row of X in one
+        compiled loop, those of a point together (an FMU that caches its Jacobian by the
+        point computes it once)."""
+        m = len(X)
+        if not m:
+            return
+        self.counters.jac_x += m
+        knowns = self._free_state_vrs + [self.bindings[i].value_reference for i in seeded]
+        states = np.repeat(self._full_state(X[0], p)[None, :], m, axis=0)
+        states[:, self._free] = X
+        J = np.swapaxes(self._compiled.jacobians(states, self._free_der_vrs, knowns), 1, 2)
+        if not np.all(np.isfinite(J)):
+            k = int(np.argmin(np.isfinite(J).all(axis=(1, 2))))
+            raise NonFiniteError(self.model.path, f"non-finite directional derivatives at point "
+                                 f"{k + 1} of {m}: {J[k][~np.isfinite(J[k])]}")
+        self.model.remember_good_states(states[-1])
+        A[:] = J[:, :, :self.n]
+        P[:, :, seeded] = J[:, :, self.n:]
 
     def _directional(self, knowns: list[int]) -> Array:
         """d f / d knowns[k] as column k (value references of states or inputs), at the point set."""
