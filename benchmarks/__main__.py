@@ -15,11 +15,12 @@ import platform
 import time
 from pathlib import Path
 
-from . import boundary, branches, chain, command, fmu_calls, models, timedomain
+from . import boundary, branches, chain, command, cycles, fmu_calls, models, timedomain
 from .table import markdown
 
 MEASUREMENTS = {"fmu_calls": fmu_calls.run, "chain": chain.run, "command": command.run,
-                "branches": branches.run, "timedomain": timedomain.run, "boundary": boundary.run}
+                "branches": branches.run, "timedomain": timedomain.run, "boundary": boundary.run,
+                "cycles": cycles.run}
 
 
 def main() -> None:
