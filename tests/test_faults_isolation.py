@@ -210,6 +210,10 @@ def test_isolated_trailing_wheel_computes_exactly_what_the_in_process_one_does(t
         # the same binary and the same code in another process: bit for bit
         for method in ("f", "jac_x", "jac_p"):
             np.testing.assert_array_equal(getattr(isolated, method)(x, p), getattr(local, method)(x, p))
+        # a periodic orbit's batch, in one request
+        X = np.array([x, 2 * x, -x])
+        for a, b in zip(isolated.linearise_many(X, p), local.linearise_many(X, p)):
+            np.testing.assert_array_equal(a, b)
         np.testing.assert_array_equal(isolated.outputs(x, p, ["Mz"]), local.outputs(x, p, ["Mz"]))
         np.testing.assert_array_equal(isolated.start_state(p), local.start_state(p))
         assert isolated.counters.as_dict() == model.counters.as_dict()

@@ -293,6 +293,10 @@ class IsolatedFmuSystem:
         """f at each row of X, (m, n), in one request."""
         return self._call("f_many", np.asarray(X, float), np.asarray(p, float))
 
+    def linearise_many(self, X: Array, p: Array) -> tuple[Array, Array, Array]:
+        """f, f_x and f_p at each row of X (FmuSystem.linearise_many), in one request."""
+        return tuple(self._call("linearise_many", np.asarray(X, float), np.asarray(p, float)))
+
     def jac_x(self, x: Array, p: Array) -> Array:
         """df/dx, (n, n), computed in the worker in one request."""
         return self._call("jac_x", np.asarray(x, float), np.asarray(p, float))

@@ -45,8 +45,8 @@ CURRENT_SIZE = 128
 # again (a crash report needs only its last lines).
 MAX_OUTPUT_BYTES = 16 * 2**20
 # What the worker may be asked: the System protocol of FmuSystem, nothing else.
-METHODS = frozenset({"f", "f_many", "jac_x", "jac_p", "outputs", "start_state", "step_completed",
-                     "current_state"})
+METHODS = frozenset({"f", "f_many", "linearise_many", "jac_x", "jac_p", "outputs", "start_state",
+                     "step_completed", "current_state"})
 
 
 @dataclass(frozen=True)
