@@ -49,6 +49,9 @@ L1_MEANING = (
     "oscillation gets; the limit cycles do.")
 CODIM2 = {"GH": "generalised Hopf: l1 = 0, the criticality changes", "BT": "Bogdanov-Takens",
           "ZH": "zero-Hopf", "HH": "double Hopf"}
+# The curves phase's index, written after its curves: the curve files, the Hopf points that
+# started none, and how far the sweep's Hopf points lie from the curves
+CURVES_FILE, CURVES_SCHEMA = "hopf_curves.json", "fmubif.hopf_curves/1"
 MARGIN = 0.02  # runs nearer the boundary than this (relative, in the parameter) may be 'm'
 
 
@@ -193,7 +196,8 @@ def run_study(out: Path, model: str = DEFAULT_MODEL, progress: bool = True,
                       overwrite=overwrite, parallel=parallel, resume=resume)
     write_sweep(sweep, out, overwrite=final)
     t_sweep = time.perf_counter()
-    curves, no_curve, on = _curves_phase(plan, request, sweep, out, final, parallel.jobs)
+    curves, no_curve, on, curves_resumed = _curves_phase(plan, request, sweep, out, final,
+                                                         parallel.jobs, resume)
     t_curves = time.perf_counter()
     found = run_study_cycles(plan.cycles, out, fmu, plan.across, plan.cycle_options, parallel,
                              resume, progress)
@@ -221,7 +225,7 @@ def run_study(out: Path, model: str = DEFAULT_MODEL, progress: bool = True,
               sum(r.seconds.get("total", 0.0) for r in sweep.runs), _sum_calls([r.calls for r in sweep.runs]),
               len(sweep.runs) + len(sweep.failed) - len(sweep.resumed), len(sweep.resumed)),
         Phase(f"Hopf curves ({len(curves)})", t_curves - t_sweep, t_curves - t_sweep, {},
-              len(curves), 0),
+              0 if curves_resumed else len(curves), len(curves) if curves_resumed else 0),
         Phase(f"limit cycles ({_families(found.count)})", t2 - t_curves,
               sum(f.diagnostics.get("seconds", 0.0) for f in found.families()),
               {}, found.computed, found.count - found.computed),
@@ -245,21 +249,36 @@ def run_study(out: Path, model: str = DEFAULT_MODEL, progress: bool = True,
 
 
 def _curves_phase(plan: StudyPlan, request: BranchRequest, sweep, out: Path, final: bool,
-                  jobs: int = 1) -> tuple[list, list[dict], list[dict]]:
+                  jobs: int = 1, resume: bool = False
+                  ) -> tuple[list, list[dict], list[dict], bool]:
     """The sweep's Hopf points continued as curves in (parameter, across) within the plan's
     box (with 2 jobs, the two halves of a curve at once), written as hopf_curve_<k>.json
-    (Fig. 7b is drawn from them), and how far each sweep Hopf point lies from them
-    (`hopf_curves.on_curves`); none unless asked."""
+    (Fig. 7b is drawn from them), how far each sweep Hopf point lies from them
+    (`hopf_curves.on_curves`), and whether they were read back: with `resume`, the curves of
+    an earlier run whose phase finished (its CURVES_FILE, written last, says so); none unless
+    asked."""
     if not plan.hopf_curves or not sweep.runs:
-        return [], [], []
+        return [], [], [], False
+    from continuation import HopfCurve
+
     from .hopf_curves import CurveRequest, hopf_curves, on_curves, write_hopf_curves
 
+    if resume and (out / CURVES_FILE).exists():
+        done = json.loads((out / CURVES_FILE).read_text(encoding="utf-8"))
+        curves = [HopfCurve.from_dict(json.loads((out / name).read_text(encoding="utf-8")))
+                  for name in done["files"]]
+        return curves, done["no_curve"], done["on_curves"], True
+    (out / CURVES_FILE).unlink(missing_ok=True)  # an earlier run's, until these are written
     lo, hi, _ = plan.sweep
     bounds = ((min(plan.start, plan.stop), max(plan.start, plan.stop)), (lo, hi))
     curves, no_curve = hopf_curves(request, sweep, CurveRequest(bounds=bounds), jobs=jobs)
     sweep_doc = json.loads((out / "sweep.json").read_text(encoding="utf-8"))
-    write_hopf_curves(curves, sweep_doc, out, overwrite=final)
-    return curves, no_curve, on_curves(request, sweep, curves, bounds)
+    written = write_hopf_curves(curves, sweep_doc, out, overwrite=final)
+    on = on_curves(request, sweep, curves, bounds)
+    write_json_atomic(out / CURVES_FILE, {
+        "schema": CURVES_SCHEMA, "files": [p.name for p in written if p.suffix == ".json"],
+        "no_curve": no_curve, "on_curves": on}, overwrite=final)
+    return curves, no_curve, on, False
 
 
 def _boundary_phase(plan: StudyPlan, fmu: Path, curves: Sequence, out: Path, parallel: Parallel,
@@ -309,8 +328,8 @@ def _second_phase(plan: StudyPlan, second: BranchRequest, curves: Sequence, out:
     second_curves: list = []
     if sweep.runs:
         write_sweep(sweep, folder, overwrite=final)
-        second_curves, no_curve, _ = _curves_phase(plan, second, sweep, folder, final,
-                                                   parallel.jobs)
+        second_curves, no_curve, _, _ = _curves_phase(plan, second, sweep, folder, final,
+                                                      parallel.jobs, resume)
         notes += [f"no curve from {plan.parameter} = {f[plan.parameter]:g}, {plan.across} = "
                   f"{f[plan.across]:g}: {f['error']}" for f in no_curve]
         notes += [f"curve {k}: {c.message}" for k, c in enumerate(second_curves, 1)]

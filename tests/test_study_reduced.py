@@ -103,7 +103,8 @@ def test_resumed_study_computes_only_what_is_missing(study: Path, tmp_path: Path
     for path in removed:
         path.unlink()
     kept = {p: p.stat().st_mtime_ns for p in [*(folder / "branches").glob("*.json"),
-                                              *(folder / "runs").glob("*.json")]}
+                                              *(folder / "runs").glob("*.json"),
+                                              *folder.glob("hopf_curve*.json")]}
     args = ["--quiet", "study", "--model", "TrailingWheel", "--out", str(folder), "--jobs", "1",
             "--across", "c=4:10:3", "--grid", "V=3:63:3", "--grid", "c=4:10:2"]
     assert main(args) == 1  # no --resume: the earlier work is not started over
@@ -116,7 +117,14 @@ def test_resumed_study_computes_only_what_is_missing(study: Path, tmp_path: Path
     old, new = _read(study / "verify.json")["runs"], _read(folder / "verify.json")["runs"]
     assert [(r["V"], r["c"], r["verdict"], r["growth_rate"]) for r in new] == \
         [(r["V"], r["c"], r["verdict"], r["growth_rate"]) for r in old]
-    assert "| one branch" in (folder / "report.md").read_text()
+    report = (folder / "report.md").read_text()
+    assert "| one branch" in report
+    # the curves phase had finished: its curves are read back, not computed again
+    (row,) = [line for line in report.splitlines() if line.startswith("| Hopf curves (")]
+    count = len(list(folder.glob("hopf_curve_*.json")))
+    assert row.split("|")[4:6] == [" 0 ", f" {count} "]
+    assert report.split("## Hopf curves")[1].split("##")[0] == \
+        (study / "report.md").read_text().split("## Hopf curves")[1].split("##")[0]
 
 
 def test_study_cycles_run_from_one_hopf_point_to_the_other(study: Path, trailing_wheel) -> None:
