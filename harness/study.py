@@ -301,11 +301,14 @@ def _boundary_phase(plan: StudyPlan, fmu: Path, curves: Sequence, out: Path, par
 
 
 def _second_request(plan: StudyPlan, request: BranchRequest) -> Optional[BranchRequest]:
-    """The second model's branches: the first's request on its FMU, with its own values."""
+    """The second model's branches: the first's request on its FMU, with its own values, each
+    settling by Newton first and a time simulation where Newton fails: the plan's settling
+    is tuned to the first model (the gear's Newton alone), and NoseGearModes10 at 5 kN needs
+    the simulation (60 s of it)."""
     if not plan.second_model:
         return None
     return replace(request, fmu=second_fmu(plan.second_model),
-                   values={**request.values, **plan.second_values})
+                   values={**request.values, **plan.second_values}, settle=SettleOptions())
 
 
 def _second_label(plan: StudyPlan) -> str:
