@@ -276,7 +276,7 @@ class Collocation:
     def assemble(self, ext: ExtendedSystem, u: Array, jacobian: bool = True) -> Evaluation:
         """Residual of the collocation and periodicity equations at u and, if asked, their
         linearisation (the caller adds the phase and border rows, which are linear)."""
-        n, ncol, ntst = self.n, self.ncol, self.ntst
+        n = self.n
         X = self.nodes(u)
         T, lam = float(u[self.iT]), float(u[self.ilam])
         Xj = X[self.node_index]                                       # (ntst, ncol+1, n)

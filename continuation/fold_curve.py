@@ -29,8 +29,8 @@ import scipy.linalg as sla
 from . import events as ev
 from .branch import Branch, SpecialPoint
 from .curve import FoldCurve, FoldCurvePoint
-from .curve_continuation import (CurveContinuation, CurveState, CurveSystem, Test,
-                                 crossing_test, unknown_weights)
+from .curve_continuation import (CurveContinuation, CurveState, CurveSystem, Test, crossing_test,
+                                 unknown_weights)
 from .normal_form import _Derivatives
 from .options import FoldCurveOptions
 from .system import EvaluationError, ExtendedSystem, System

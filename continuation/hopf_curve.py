@@ -35,8 +35,8 @@ import scipy.linalg as sla
 from . import events as ev
 from .branch import Branch, SpecialPoint
 from .curve import HopfCurve, HopfCurvePoint
-from .curve_continuation import (CurveContinuation, CurveState, CurveSystem, Test,
-                                 crossing_test, unknown_weights)
+from .curve_continuation import (CurveContinuation, CurveState, CurveSystem, Test, crossing_test,
+                                 unknown_weights)
 from .normal_form import first_lyapunov, hopf_eigenvectors
 from .options import HopfCurveOptions
 from .system import EvaluationError, ExtendedSystem, System

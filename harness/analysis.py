@@ -19,9 +19,9 @@ from continuation import Branch, ContinuationOptions, Steps
 
 from . import plots
 from .errors import FmiCallError, FmuError, FmuWorkerError, NonFiniteError, SettleError
+from .figure_process import Figure, FigureProcess
 from .fmi.archive import check_fmu
 from .fmi.fmu import FmuModel
-from .figure_process import Figure, FigureProcess
 from .fmi.isolation import IsolatedModel, IsolationOptions, open_system
 from .parallel import Parallel, run_tasks
 from .progress import progress_bar

@@ -23,7 +23,7 @@ import numpy as np
 from continuation import Branch, plot_branch
 from continuation.plot import branch_values, draw_styled
 
-from .hopf_region import interval_edges, unstable_intervals
+from .hopf_region import interval_edges
 from .results import save_figure
 from .resume import MANIFEST
 

@@ -467,7 +467,7 @@ def _report(plan: StudyPlan, fmu: Path, branch_run: BranchRun, sweep, curves, fo
         "",
         agreement_table(comparisons, MARGIN),
         "",
-        *[f"- no run at " + ", ".join(f"{k} = {f[k]:g}" for k, _ in grid.request.axes) + f": {f['error']}"
+        *["- no run at " + ", ".join(f"{k} = {f[k]:g}" for k, _ in grid.request.axes) + f": {f['error']}"
           for f in grid.failed],
         "",
         *boundary_section(beside.doc if beside is not None else None),

@@ -41,8 +41,8 @@ from .errors import FmiCallError, FmuError, FmuWorkerError, NonFiniteError, Sett
 from .fmi.archive import check_fmu
 from .fmi.isolation import IsolatedFmuSystem, IsolationOptions, open_system, should_isolate
 from .fmi.system import FmuSystem
-from .parallel import Parallel, run_tasks
 from .hopf_region import interval_edges
+from .parallel import Parallel, run_tasks
 from .results import save_figure, write_json_atomic
 from .resume import load_finished, plain
 from .settle import SettleOptions, settle

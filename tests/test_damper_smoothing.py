@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from continuation import (CYCLE_STEPS, ContinuationOptions, CycleOptions, Steps,
-                          continue_cycles, continue_equilibrium)
+from continuation import (CYCLE_STEPS, ContinuationOptions, CycleOptions, Steps, continue_cycles,
+                          continue_equilibrium)
 from harness.analysis import BranchRequest, run_branch
 from harness.fmi.fmu import FmuModel
 from harness.fmi.system import FmuSystem

@@ -21,8 +21,7 @@ import numpy as np
 import pytest
 
 from continuation import (CURVE_STEPS, ContinuationOptions, FunctionSystem, HopfCurve,
-                          HopfCurveOptions, Steps, continue_equilibrium, continue_hopf,
-                          hopf_start)
+                          HopfCurveOptions, Steps, continue_equilibrium, continue_hopf, hopf_start)
 from harness import FmuModel, FmuSystem
 from harness.cli import main
 from harness.hopf_curves import CurveRequest

@@ -9,7 +9,6 @@ regular at standstill. See fmu_src/models/nose_gear/README.md ("Admissible value
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest

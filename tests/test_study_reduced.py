@@ -202,6 +202,6 @@ def test_boundary_is_the_region_the_hopf_curves_enclose(study: Path, trailing_wh
 
 
 def _unstable_intervals(branch: dict) -> list[tuple[float, float]]:
-    from harness.plots import unstable_intervals
+    from harness.hopf_region import unstable_intervals
 
     return unstable_intervals(branch)

@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from harness.plots import interval_edges, unstable_intervals
+from harness.hopf_region import interval_edges, unstable_intervals
 from harness.verify import compare
 
 

@@ -14,9 +14,9 @@ from pathlib import Path
 from typing import Optional, Sequence
 
 from ..errors import FmuError
+from ..fmi import pool
 from ..fmi.archive import check_fmu
 from ..fmi.embedded import DEFAULT_MODEL, embedded_fmu
-from ..fmi import pool
 from ..fmi.isolation import IsolationOptions
 from ..parallel import Parallel
 from ..resume import prepare_folder

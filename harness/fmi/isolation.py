@@ -34,8 +34,8 @@ from fmpy.model_description import ModelDescription
 
 from ..errors import FmuCrashError, FmuError, FmuTimeoutError, FmuWorkerError
 from . import archive, pool
-from .pool import OWN_GENERATION_TOOL
 from .fmu import Counters, FmuModel
+from .pool import OWN_GENERATION_TOOL
 from .system import FmuSystem, JacobianOptions
 from .worker import OUTPUT_FILE, WorkerSpec, read_current
 
