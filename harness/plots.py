@@ -23,7 +23,7 @@ import numpy as np
 from continuation import Branch, plot_branch
 from continuation.plot import branch_values, draw_styled
 
-from .hopf_region import interval_edges
+from .hopf_region import curve_lines, interval_edges, sweep_box, sweep_unstable, unstable_mask
 from .results import save_figure
 from .resume import MANIFEST
 
@@ -277,8 +277,6 @@ def curve_boundary_figure(sweep: Doc, curves: Sequence[Doc], verify: Optional[Do
     the region they enclose in the sweep's box shaded (`harness.hopf_region`), the curves
     with their labelled points (TP: the nose), the sweep's Hopf points and the verdicts; the
     runs beside the curves (boundary_runs.json) as diamonds coloured by verdict."""
-    from .hopf_region import curve_lines, sweep_box, sweep_unstable, unstable_mask
-
     parameter, across = sweep["parameter"], sweep["across"]
     box = sweep_box(sweep)
     lines = curve_lines(curves, parameter, across)
@@ -341,8 +339,6 @@ def boundary_compare_figure(sweep: Doc, first: Sequence[Doc], second: Sequence[D
                             labels: Sequence[str]) -> Any:
     """Two models' Hopf curves in the same box (the sweep's): the first black and solid, the
     second blue and dashed, each with its noses (TP) marked."""
-    from .hopf_region import curve_lines, sweep_box
-
     parameter, across = sweep["parameter"], sweep["across"]
     ax = _figure((7, 4.5)).add_subplot()
     for curves, style, label in ((first, dict(color="k", linewidth=1.5), labels[0]),
