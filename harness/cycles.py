@@ -218,15 +218,7 @@ class Instances:
         return np.concatenate(self._split(lambda s, rows: s.f_many(rows, p), X))
 
     def linearise_many(self, X: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, ...]:
-        def run(system: Any, rows: np.ndarray) -> tuple[np.ndarray, ...]:
-            batch = getattr(system, "linearise_many", None)
-            if callable(batch):
-                return batch(rows, p)
-            # one point's f, f_x, f_p together: the FMU's Jacobian cache computes them once
-            at_points = [(system.f(x, p), system.jac_x(x, p), system.jac_p(x, p)) for x in rows]
-            return tuple(np.array([a[k] for a in at_points]) for k in range(3))
-
-        parts = self._split(run, X)
+        parts = self._split(lambda s, rows: s.linearise_many(rows, p), X)
         return tuple(np.concatenate([part[k] for part in parts]) for k in range(3))
 
     def _split(self, task: Any, X: np.ndarray) -> list[Any]:
