@@ -53,6 +53,12 @@ Array = np.ndarray
 # Mesh adaptation floors its monitor at this fraction of the mean, so that where the orbit
 # is nearly flat an interval stays within about 1 / MONITOR_FLOOR of the uniform width.
 MONITOR_FLOOR = 0.1
+# Collocation blocks (ncol n rows) up to this size are inverted explicitly (`BlockSolver`).
+INVERSE_ROWS = 40
+# A condensed system up to this size is factorised dense (under 1 ms; scipy's sparse LU
+# costs about as much in setting up its matrix alone), a larger one sparse.
+DENSE_MAX = 200
+_getrf, _getrs = sla.get_lapack_funcs(("getrf", "getrs"), dtype=float)
 
 
 def stability_function(z: Array, m: int) -> Array:
@@ -164,15 +170,10 @@ class Collocation:
     def _pattern(self) -> None:
         """Row and column indices of the collocation blocks in the Jacobian."""
         n, ncol = self.n, self.ncol
-        rows = np.arange(ncol * n)
-        cols = np.arange((ncol + 1) * n)
-        r = self.ntst * [None]
-        c = self.ntst * [None]
-        for j in range(self.ntst):
-            r[j] = np.repeat(j * ncol * n + rows, cols.size)
-            c[j] = np.tile(j * ncol * n + cols, rows.size)
-        self._block_rows = np.concatenate(r)
-        self._block_cols = np.concatenate(c)
+        start = (ncol * n * np.arange(self.ntst))[:, None, None]    # interval j's first row
+        shape = (self.ntst, ncol * n, (ncol + 1) * n)
+        self._block_rows = np.broadcast_to(start + np.arange(ncol * n)[:, None], shape).ravel()
+        self._block_cols = np.broadcast_to(start + np.arange((ncol + 1) * n), shape).ravel()
         self.n_colloc = self.ntst * ncol * n
 
     def _node_weight_matrix(self) -> sp.csr_matrix:
@@ -234,16 +235,20 @@ class Collocation:
         hi, lo = nodes.max(axis=0), nodes.min(axis=0)
         if self.ncol == 1:
             return hi, lo
-        states = np.arange(self.n)
-        for best, k, fold, side in ((hi, np.argmax(nodes, axis=0), np.maximum, 0),
-                                    (lo, np.argmin(nodes, axis=0), np.minimum, 1)):
-            first = np.maximum(k - 1, 0) // self.ncol
-            second = np.minimum(k, self.n_nodes - 2) // self.ncol
-            end = (k == 0) | (k == self.n_nodes - 1)  # the first and last node are one point
-            for j in (first, second, np.where(end, 0, first), np.where(end, self.ntst - 1, first)):
-                values = nodes[self.node_index[j], states[:, None]]       # (n, ncol + 1)
-                c = np.einsum("kl,il->ik", self.basis.coef, values)          # monomials in s
-                best[:] = fold(best, _critical_values(c)[side])
+        # the intervals next to each state's best node (both ends of the orbit where it is
+        # the first or last node, one point): per state 4 candidates for max, 4 for min
+        k = np.stack([np.argmax(nodes, axis=0), np.argmin(nodes, axis=0)])       # (2, n)
+        first = np.maximum(k - 1, 0) // self.ncol
+        second = np.minimum(k, self.n_nodes - 2) // self.ncol
+        end = (k == 0) | (k == self.n_nodes - 1)
+        j = np.stack([first, second, np.where(end, 0, first),
+                      np.where(end, self.ntst - 1, first)], axis=-1)             # (2, n, 4)
+        states = np.arange(self.n)[None, :, None, None]
+        values = nodes[self.node_index[j], states]                        # (2, n, 4, ncol + 1)
+        c = np.einsum("kl,...l->...k", self.basis.coef, values)                # monomials in s
+        top, bottom = _critical_values(c.reshape(-1, self.ncol + 1))
+        hi = np.maximum(hi, top.reshape(2, self.n, 4)[0].max(axis=1))
+        lo = np.minimum(lo, bottom.reshape(2, self.n, 4)[1].min(axis=1))
         return hi, lo
 
     def interpolate_to(self, other: "Collocation", nodes: Array) -> Array:
@@ -340,15 +345,18 @@ class Collocation:
     @cached_property
     def reduced_pattern(self) -> tuple[Array, Array]:
         """Rows and columns of the condensed system's sparse part, in the order of
-        `CondensedLU`'s values: m_(j+1), G_j m_j, E_j (T, lam), then periodicity."""
+        `CondensedLU`'s values: m_(j+1), G_j m_j, E_j (T, lam), the periodicity, then the
+        two dense rows."""
         n, ntst = self.n, self.ntst
         size = (ntst + 1) * n + 2
         eq = np.arange(ntst * n).reshape(ntst, n)                    # interval j's n rows
         first = (n * np.arange(ntst))[:, None] + np.arange(n)[None, :]  # columns of m_j
         per = ntst * n + np.arange(n)
-        rows = [eq.ravel(), np.repeat(eq.ravel(), n), np.repeat(eq.ravel(), 2), per, per]
+        rows = [eq.ravel(), np.repeat(eq.ravel(), n), np.repeat(eq.ravel(), 2), per, per,
+                np.repeat([size - 2, size - 1], size)]
         cols = [(first + n).ravel(), np.tile(first, (1, n)).reshape(ntst, n, n).ravel(),
-                np.tile([size - 2, size - 1], ntst * n), np.arange(n), ntst * n + np.arange(n)]
+                np.tile([size - 2, size - 1], ntst * n), np.arange(n), ntst * n + np.arange(n),
+                np.tile(np.arange(size), 2)]
         return np.concatenate(rows), np.concatenate(cols)
 
     def discrete_multipliers(self, eigenvalues: Array, T: float) -> Array:
@@ -421,22 +429,43 @@ def _chain(P: Array) -> Array:
     return M
 
 
+class BlockSolver:
+    """Solves with every block K_j of a stack (ntst, m, m) at once. Small blocks are
+    inverted (one batched call) so that a solve is one batched product; larger ones are
+    LU-factorised and solved block by block, as scipy loops over a batch in Python (about 20
+    us a block), which costs less than the inverse's extra 4/3 m^3 flops from m = 40 on."""
+
+    def __init__(self, K: Array) -> None:
+        with warnings.catch_warnings():  # a singular block shows as non-finite values below
+            warnings.simplefilter("ignore", sla.LinAlgWarning)
+            try:
+                self.inverse = np.linalg.inv(K) if K.shape[1] <= INVERSE_ROWS else None
+            except np.linalg.LinAlgError:
+                raise np.linalg.LinAlgError("singular collocation block") from None
+            self.lu = None if self.inverse is not None else sla.lu_factor(K, check_finite=False)
+
+    def solve(self, B: Array) -> Array:
+        """K_j^-1 B_j for B of shape (ntst, m, k)."""
+        if self.inverse is not None:
+            return self.inverse @ B
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", sla.LinAlgWarning)
+            return sla.lu_solve(self.lu, B, check_finite=False)
+
+
 class CondensedCore:
     """The collocation blocks of one linearisation with the ncol later nodes of each interval
-    eliminated: K_j, the block's columns of those nodes, LU-factorised (all intervals in one
-    batched call), G_j = K_j^-1 (the block's columns of the first node) and E_j = K_j^-1
-    (its columns of T and lam). The later nodes of interval j are then g_j - G_j m_j -
-    E_j (T, lam), with m_j its first node and g_j = K_j^-1 (its right-hand side); the last of
-    them is m_(j+1), and -G_j^end is the interval's factor of the monodromy matrix."""
+    eliminated: K_j, the block's columns of those nodes (`BlockSolver`), G_j = K_j^-1 (the
+    block's columns of the first node) and E_j = K_j^-1 (its columns of T and lam). The
+    later nodes of interval j are then g_j - G_j m_j - E_j (T, lam), with m_j its first
+    node and g_j = K_j^-1 (its right-hand side); the last of them is m_(j+1), and -G_j^end
+    is the interval's factor of the monodromy matrix."""
 
     def __init__(self, coll: Collocation, core: Evaluation) -> None:
         n = coll.n
         self.coll = coll
-        with warnings.catch_warnings():  # a singular block shows as non-finite G below
-            warnings.simplefilter("ignore", sla.LinAlgWarning)
-            self.lu = sla.lu_factor(core.blocks[:, :, n:], check_finite=False)
-            GE = sla.lu_solve(self.lu, np.concatenate([core.blocks[:, :, :n], core.params], axis=2),
-                              check_finite=False)
+        self.blocks = BlockSolver(core.blocks[:, :, n:])
+        GE = self.blocks.solve(np.concatenate([core.blocks[:, :, :n], core.params], axis=2))
         if not np.all(np.isfinite(GE)):
             raise np.linalg.LinAlgError("singular collocation block")
         self.G, self.E = GE[:, :, :n], GE[:, :, n:]
@@ -453,7 +482,8 @@ class CondensedLU:
     """[core Jacobian; phase; border] solved through `CondensedCore`: the condensed system in
     the mesh points m_0 ... m_ntst and (T, lam) has the rows m_(j+1) + G_j^end m_j +
     E_j^end (T, lam) = g_j^end, the periodicity m_0 - m_ntst, and the two dense rows with
-    the interior nodes substituted; a sparse LU of it (size (ntst + 1) n + 2)."""
+    the interior nodes substituted; an LU of it (size (ntst + 1) n + 2, dense up to
+    DENSE_MAX)."""
 
     def __init__(self, core: CondensedCore, rows: Array) -> None:
         coll = self.coll = core.coll
@@ -469,20 +499,26 @@ class CondensedLU:
         size = (ntst + 1) * n + 2
         r, c = coll.reduced_pattern
         vals = np.concatenate([np.ones(ntst * n), core.G[:, -n:, :].ravel(),
-                               core.E[:, -n:, :].ravel(), np.ones(n), -np.ones(n)])
-        dense = np.concatenate([mesh.reshape(2, -1), tail], axis=1)
-        M = sp.csc_matrix((np.concatenate([vals, dense.ravel()]),
-                           (np.concatenate([r, np.repeat([size - 2, size - 1], size)]),
-                            np.concatenate([c, np.tile(np.arange(size), 2)]))), shape=(size, size))
-        self.lu = spla.splu(M)
+                               core.E[:, -n:, :].ravel(), np.ones(n), -np.ones(n),
+                               mesh.ravel()[: (ntst + 1) * n], tail[0],
+                               mesh.ravel()[(ntst + 1) * n:], tail[1]])
+        if size <= DENSE_MAX:
+            M = np.zeros((size, size))
+            M[r, c] = vals  # the pattern has each entry once
+            self.dense = _getrf(M, overwrite_a=True)[:2]
+            if not np.all(np.isfinite(self.dense[0])) or np.any(np.diag(self.dense[0]) == 0.0):
+                raise np.linalg.LinAlgError("singular condensed collocation system")
+        else:
+            self.dense = None
+            self.lu = spla.splu(sp.csc_matrix((vals, (r, c)), shape=(size, size)))
 
     def solve(self, b: Array) -> Array:
         coll, core = self.coll, self.core
         n, ntst, ncol, nc = coll.n, coll.ntst, coll.ncol, coll.n_colloc
-        g = sla.lu_solve(core.lu, b[:nc].reshape(ntst, ncol * n, 1), check_finite=False)[:, :, 0]
+        g = core.blocks.solve(b[:nc].reshape(ntst, ncol * n, 1))[:, :, 0]
         rhs = np.concatenate([g[:, -n:].ravel(), b[nc:nc + n],
                               b[nc + n:] - self.interior @ g[:, :-n].ravel()])
-        z = self.lu.solve(rhs)
+        z = self.lu.solve(rhs) if self.dense is None else _getrs(*self.dense, rhs)[0]
         mesh, t = z[:-2].reshape(ntst + 1, n), z[-2:]
         y = g - np.einsum("jkn,jn->jk", core.G, mesh[:-1]) - core.E @ t
         x = np.empty(coll.size)

@@ -146,7 +146,7 @@ class CycleBranch:
                             **jsonable(self.diagnostics)},
         }
         if self.checkpoint is not None:
-            doc["checkpoint"] = self.checkpoint
+            doc["checkpoint"] = _listed(self.checkpoint)
         return doc
 
     @classmethod
@@ -182,3 +182,10 @@ class CycleBranch:
         branch.message = str(diag.pop("message", ""))
         branch.diagnostics = diag
         return branch
+
+
+def _listed(value: Any) -> Any:
+    """The checkpoint with its arrays as lists (of the same floats)."""
+    if isinstance(value, dict):
+        return {k: _listed(v) for k, v in value.items()}
+    return value.tolist() if isinstance(value, np.ndarray) else value

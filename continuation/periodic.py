@@ -336,9 +336,11 @@ class _CycleContinuation:
 
     def _checkpoint(self, cur: _Point, clock: float) -> None:
         """Keep in the branch what `start_at_checkpoint` needs to go on from `cur` exactly
-        as this run would (floats survive JSON exactly), and tell `on_point`."""
+        as this run would (floats survive JSON exactly), and tell `on_point`. The arrays
+        are kept as they are (none is changed once made): a document lists them when it is
+        written, which a small FMU's family does not do at every point."""
         self.branch.checkpoint = {
-            "mesh": self.coll.mesh.tolist(), "u": cur.u.tolist(), "tangent": cur.t.tolist(),
+            "mesh": self.coll.mesh, "u": cur.u, "tangent": cur.t,
             "chord": cur.lin is not None,
             "linearised_at": None if cur.lin is None or cur.lin.u is cur.u else _record(cur.lin),
             "previous": None if self.previous is None else _record(self.previous),
@@ -718,7 +720,7 @@ class _CycleContinuation:
 
 def _record(lin: _Linearisation) -> dict[str, list[float]]:
     """Where a linearisation was taken, for a checkpoint."""
-    return {"mesh": lin.core.coll.mesh.tolist(), "u": lin.u.tolist()}
+    return {"mesh": lin.core.coll.mesh, "u": lin.u}
 
 
 def _resolved(pt: _Point) -> Array:

@@ -11,20 +11,23 @@ corrector fails, or when its point budget is spent. Given more local jobs than f
 family evaluates its collocation points on several FMU instances at once (`Instances`).
 
 Every family is written to cycles_<k>.json (k: the Hopf point's number on the branch) as
-its points are found, atomically, marked `"finished": false` with the checkpoint it can
-be resumed from until it has ended; `resume` continues unfinished families from there
-and skips finished ones. cycles.png draws the amplitude of one state against the
-parameter over the equilibrium branch (stable solid, unstable dashed).
+its points are found (at most every CHECKPOINT_SECONDS), atomically, marked `"finished":
+false` with the checkpoint it can be resumed from until it has ended; `resume` continues
+unfinished families from there and skips finished ones. cycles.png draws the amplitude of
+one state against the parameter over the equilibrium branch (stable solid, unstable
+dashed).
 """
 from __future__ import annotations
 
 import json
+import math
+import time
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import ExitStack
 from dataclasses import asdict, dataclass, field, fields, replace
 from functools import partial
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Mapping, Optional, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Optional, Sequence
 
 import numpy as np
 
@@ -46,6 +49,8 @@ if TYPE_CHECKING:  # the solver's scipy imports only when a family is computed o
 
 BRANCH_FILE = "branch.json"
 FIGURE = "cycles.png"
+# A growing family's file is rewritten at most this often (`FamilyWriter`).
+CHECKPOINT_SECONDS = 0.5
 
 
 @dataclass(frozen=True)
@@ -289,9 +294,52 @@ def recorded_options(doc: Mapping[str, Any], points: int) -> CycleOptions:
                         scales=None if scales is None else tuple(scales))
 
 
+class FamilyWriter:
+    """Writes a growing family's file: at its first point, then at most every CHECKPOINT_SECONDS
+    (with its fsyncs a write costs 5-15 ms, several points of a small FMU's family), and
+    at the end of the block whatever ends it, so that Ctrl-C keeps every point found and a
+    crash at most the last CHECKPOINT_SECONDS of them. A point is kept as the family was
+    when the continuation reported it (its later points and checkpoint are not mixed in)."""
+
+    def __init__(self, path: Path,
+                 document: Callable[["CycleBranch", dict[str, int]], dict[str, Any]],
+                 calls: Callable[[], dict[str, int]], shown: Callable[["CycleBranch"], None]
+                 ) -> None:
+        self.path, self.document, self.calls, self.shown = path, document, calls, shown
+        self.pending: Optional[tuple["CycleBranch", dict[str, int]]] = None
+        self.written_at = -math.inf
+
+    def point(self, cycles: "CycleBranch") -> None:
+        # a shallow copy: points are not changed once reported, the checkpoint is replaced
+        self.pending = (replace(cycles, points=list(cycles.points), special=list(cycles.special)),
+                        self.calls())
+        self.shown(cycles)
+        if time.monotonic() - self.written_at >= CHECKPOINT_SECONDS:
+            self.flush()
+
+    def flush(self) -> None:
+        if self.pending is None:
+            return
+        # compact while the family grows (json's C encoder: 0.01 s a point on the gear,
+        # where the indented document of 48 points took 0.25 s); indented when it ends
+        text = json.dumps(self.document(*self.pending), allow_nan=False, default=_listed)
+        write_text_atomic(self.path, text + "\n", overwrite=True)
+        self.pending, self.written_at = None, time.monotonic()
+
+    def discard(self) -> None:
+        """Forget the unwritten point: the finished family's document replaces it."""
+        self.pending = None
+
+    def __enter__(self) -> "FamilyWriter":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.flush()
+
+
 def run_family(family: Family, resume: bool = False, progress: bool = False) -> CycleBranch:
     """The family from its Hopf point, or with `resume` what is left of it in its file (a
-    finished one is read back); written to its file after every point."""
+    finished one is read back); written to its file as it grows (`FamilyWriter`)."""
     from continuation import CycleBranch, continue_cycles, resume_cycles
 
     path = family_file(family.out, family.k)
@@ -318,22 +366,23 @@ def run_family(family: Family, resume: bool = False, progress: bool = False) -> 
         bar = progress_bar(progress, total=family.options.points + 1, unit="point", leave=False,
                            desc=f"cycles from HB {family.k} ({where})")
 
-        def write(cycles: CycleBranch) -> None:
-            # compact while the family grows (json's C encoder: 0.01 s a point on the gear,
-            # where the indented document of 48 points took 0.25 s); indented when it ends
-            doc = family_document(family, cycles, options, system.counters.as_dict())
-            write_text_atomic(path, json.dumps(doc, allow_nan=False, default=_listed) + "\n",
-                              overwrite=True)
+        def document(cycles: CycleBranch, calls: dict[str, int]) -> dict[str, Any]:
+            return family_document(family, cycles, options, calls)
+
+        def shown(cycles: CycleBranch) -> None:
             bar.n = len(cycles.points)
             bar.refresh()
 
-        with bar:
+        writer = FamilyWriter(path, document, system.counters.as_dict, shown)
+        with bar, writer:
             if earlier is not None:
                 cycles = resume_cycles(system, CycleBranch.from_dict(earlier), options,
-                                       on_point=write)
+                                       on_point=writer.point)
             else:
-                cycles = continue_cycles(system, x, p, family.omega, options, on_point=write)
-        doc = family_document(family, cycles, options, system.counters.as_dict())
+                cycles = continue_cycles(system, x, p, family.omega, options,
+                                         on_point=writer.point)
+            writer.discard()
+        doc = document(cycles, system.counters.as_dict())
         write_json_atomic(path, doc, overwrite=True)
     cycles.fixed = doc["fixed"]
     return cycles

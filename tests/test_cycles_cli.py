@@ -6,11 +6,7 @@ the hand-written equations), a long time simulation, and an uninterrupted run.""
 from __future__ import annotations
 
 import json
-import os
 import shutil
-import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -18,13 +14,13 @@ import numpy as np
 import pytest
 
 from continuation.normal_form import first_lyapunov, hopf_eigenvectors
+from continuation.periodic import _CycleContinuation
 from continuation.system import ExtendedSystem, FunctionSystem
 from harness.cli import main
 from harness.fmi.isolation import open_system
 from harness.timedomain import IntegratorOptions, simulate
 
 C3 = {"c3": 1.0}
-ROOT = Path(__file__).resolve().parent.parent
 
 
 @pytest.fixture(scope="module")
@@ -168,17 +164,12 @@ def test_amplitude_against_a_long_simulation(cycles_dir: Path, trailing_wheel_fm
         assert swing == pytest.approx(pt["amplitude"][name], rel=0.01)
 
 
-def _points(folder: Path, k: int) -> int:
-    try:
-        return len(family(folder, k)["points"])
-    except (FileNotFoundError, json.JSONDecodeError):
-        return 0
-
-
 def test_resume_after_a_budget_and_a_ctrl_c_gives_the_same_family(
-        branch_dir: Path, cycles_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+        branch_dir: Path, cycles_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture,
+        monkeypatch: pytest.MonkeyPatch) -> None:
     """Out of points (exit 2, the points kept and marked unfinished), resumed and stopped by
-    Ctrl-C (exit 130, every point found so far on disk), resumed again: the family of one
+    Ctrl-C (exit 130, every point found so far on disk, although the file of a growing family
+    is rewritten only every CHECKPOINT_SECONDS), resumed again: the family of one
     uninterrupted run, point for point (from its checkpoint the run goes on exactly as it
     would have)."""
     args = ["cycles", str(branch_dir), "--hopf", "1", "--out", str(tmp_path)]
@@ -188,17 +179,22 @@ def test_resume_after_a_budget_and_a_ctrl_c_gives_the_same_family(
     assert partial["finished"] is False and "checkpoint" in partial
     assert len(partial["points"]) == 7 and partial["points"][-1]["label"] == "UZ"
 
-    command = [sys.executable, "-m", "harness", "--quiet", *args, "--resume"]
-    child = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                             env={**os.environ, "PYTHONPATH": str(ROOT)})
-    deadline = time.monotonic() + 60
-    while _points(tmp_path, 1) < 14 and child.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.02)
-    child.send_signal(signal.SIGINT)
-    _, err = child.communicate(timeout=60)
-    assert child.returncode == 130, err.decode()
-    interrupted = family(tmp_path, 1)
-    assert interrupted["finished"] is False and len(interrupted["points"]) >= 14
+    # Ctrl-C as a step begins, once the family has 14 points: where a signal sent on seeing
+    # them in the file would come too late (the family ends first)
+    correct = _CycleContinuation._correct
+    found: list[int] = []
+
+    def interrupted(run: _CycleContinuation, cur: object, ds: float) -> object:
+        if len(run.branch.points) >= 14:
+            found.append(len(run.branch.points))
+            raise KeyboardInterrupt
+        return correct(run, cur, ds)
+
+    monkeypatch.setattr(_CycleContinuation, "_correct", interrupted)
+    assert main(["--quiet", *args, "--resume"]) == 130
+    monkeypatch.undo()
+    on_disk = family(tmp_path, 1)
+    assert on_disk["finished"] is False and len(on_disk["points"]) == found[0] == 14
 
     assert main(["--quiet", *args, "--resume"]) == 0
     resumed, whole = family(tmp_path, 1), family(cycles_dir, 1)
