@@ -116,8 +116,11 @@ def trailing_wheel(folder: Path) -> list[Row]:
     points = len(cycles.points)
     d = cycles.diagnostics
     return [Row("TrailingWheel: cycles HB 1 to HB 2, 50 intervals x 4 points", seconds, "s",
-                f"{points} points, {1e3 * seconds / points:.0f} ms a point (issue 20: a native code "
-                f"0.4 ms); {d['njev']} Jacobians, {d['nfev']} f; ends: {d['end']}")]
+                f"{points} points, {1e3 * seconds / points:.1f} ms a point with the FMU opened "
+                f"and the start's residual floor measured; {d['njev']} Jacobians, {d['nfev']} f; "
+                f"ends: {d['end']}"),
+            Row("TrailingWheel: the continuation alone, a point", 1e3 * d["seconds"] / points,
+                "ms", "issue 20: a native code 0.4 ms a point, target 1.2 ms")]
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
 """Test functions of special points, their detection between two branch points, and their
-localisation by Brent's method (secant/inverse-quadratic with bisection safeguard) on the
-pseudo-arclength s of the segment.
+localisation by Brent's method (`bracketed_root`) on the pseudo-arclength s of the
+segment.
 
 Test functions, each continuous along the branch and zero at its special point:
   LP  the parameter component of the unit tangent;
@@ -110,6 +110,55 @@ def test_function(event: Event, a: PointData, s_end: float, eig: EigenSolver
 
 def locate(psi: Callable[[float], float], s_end: float, xtol: float) -> float:
     """Root of psi on [0, s_end] (psi changes sign there)."""
-    from scipy.optimize import brentq  # here: scipy.optimize costs ~0.3 s at start-up
+    return bracketed_root(psi, 0.0, s_end, xtol)
 
-    return brentq(psi, 0.0, s_end, xtol=xtol, rtol=4 * np.finfo(float).eps, maxiter=200)
+
+def bracketed_root(f: Callable[[float], float], a: float, b: float, xtol: float,
+                   rtol: float = 4 * np.finfo(float).eps, maxiter: int = 200) -> float:
+    """A root of f between a and b, where f changes sign, to xtol + rtol |x|: Brent's method
+    (R. P. Brent, Algorithms for Minimization without Derivatives, 1973, ch. 4): inverse
+    quadratic or secant steps from the best iterate while they stay inside the bracket and
+    shrink fast enough, bisection otherwise, and every step at least the tolerance. Written
+    here since scipy.optimize.brentq would bring scipy.optimize, whose import costs a small
+    FMU's command more than its continuation (0.24 s)."""
+    fa, fb = float(f(a)), float(f(b))
+    if fa == 0.0 or fb == 0.0:
+        return a if fa == 0.0 else b
+    if np.sign(fa) == np.sign(fb):
+        raise ValueError(f"f({a:.10g}) = {fa:.3g} and f({b:.10g}) = {fb:.3g} have the same "
+                         f"sign: no bracketed root")
+    c, fc = a, fa            # b, c bracket the root; a is the previous iterate
+    d = e = b - a            # the last step and the one before
+    for _ in range(maxiter):
+        if np.sign(fb) == np.sign(fc):
+            c, fc = a, fa
+            d = e = b - a
+        if abs(fc) < abs(fb):  # b the best estimate
+            a, b, c = b, c, b
+            fa, fb, fc = fb, fc, fb
+        tol = 0.5 * (xtol + rtol * abs(b))
+        m = 0.5 * (c - b)
+        if abs(m) <= tol or fb == 0.0:
+            return b
+        if abs(e) >= tol and abs(fa) > abs(fb):
+            s = fb / fa
+            if a == c:  # two points: the secant
+                p, q = 2.0 * m * s, 1.0 - s
+            else:       # three: inverse quadratic interpolation
+                q, r = fa / fc, fb / fc
+                p = s * (2.0 * m * q * (q - r) - (b - a) * (r - 1.0))
+                q = (q - 1.0) * (r - 1.0) * (s - 1.0)
+            if p > 0.0:
+                q = -q
+            p = abs(p)
+            if 2.0 * p < min(3.0 * m * q - abs(tol * q), abs(e * q)):
+                e, d = d, p / q   # the interpolation step
+            else:
+                d = e = m         # it would leave the bracket or shrink too slowly
+        else:
+            d = e = m
+        a, fa = b, fb
+        b += d if abs(d) > tol else np.copysign(tol, m)
+        fb = float(f(b))
+    raise RuntimeError(f"no root to {xtol:.3g} between {b:.10g} and {c:.10g} in {maxiter} "
+                       f"evaluations")

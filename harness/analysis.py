@@ -17,7 +17,6 @@ import numpy as np
 
 from continuation import Branch, ContinuationOptions, Steps
 
-from . import plots
 from .errors import FmiCallError, FmuError, FmuWorkerError, NonFiniteError, SettleError
 from .figure_process import Figure, FigureProcess
 from .fmi.archive import check_fmu
@@ -174,6 +173,8 @@ def write_branch(run: BranchRun, out: Path, y: str | int = "norm", overwrite: bo
     if figures is not None:
         drawn = figures.draw([Figure("branch", str(document), str(out / "branch.png"), overwrite)])
     else:
+        from . import plots  # here: a command whose plotting process draws needs none of it
+
         drawn = save_figure(plots.branch_figure(Branch.from_dict(doc), y, doc["units"]),
                             out / "branch.png", overwrite)
     return [document, *drawn, timing]
@@ -311,6 +312,8 @@ def write_sweep(sweep: SweepRun, out: Path, overwrite: bool = False,
         drawn = figures.draw([Figure(kind, str(document), str(out / f"{kind}.png"), overwrite)
                               for kind in ("sweep", "boundary")])
     else:
+        from . import plots
+
         drawn = [*save_figure(plots.sweep_figure(doc), out / "sweep.png", overwrite),
                  *save_figure(plots.boundary_figure(doc), out / "boundary.png", overwrite)]
     return [document, *drawn, timing]

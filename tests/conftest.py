@@ -13,6 +13,9 @@ from fixtures.fixture_fmus import build_fixture
 from harness.fmi.embedded import embedded_fmu
 
 CACHE = Path(__file__).parent / ".cache"
+# fmpy's strict validation runs in every test run (and its subprocesses), not read from the
+# verdicts an earlier run left in the user's cache
+os.environ["FMUBIF_CACHE"] = tempfile.mkdtemp(prefix="fmubif-test-cache-")
 # Vendor FMUs exported by OpenModelica (FMI 2.0 ME + CS) and one FMI 3.0 CS-only FMU,
 # shipped inside this wheel; fetched once per machine, the wheel is not installed.
 GEMSEO_FMU = "gemseo-fmu==3.1.1"

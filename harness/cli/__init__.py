@@ -10,8 +10,9 @@
     study_command     study
     compare_command   compare
 
-A new subcommand is a `Command` in a module's COMMANDS, listed in `program.commands()`; its `run`
-only parses and calls the analyses of `harness` (only `harness.__main__` imports this package).
+A new subcommand is a `Command` in a module's COMMANDS, named in `program.COMMAND_MODULES`;
+its `run` only parses and calls the analyses of `harness` (only `harness.__main__` imports
+this package).
 """
 from __future__ import annotations
 

@@ -8,6 +8,7 @@ the FMU's log as it comes.
 from __future__ import annotations
 
 import argparse
+import importlib
 import logging
 import sys
 import warnings
@@ -29,14 +30,23 @@ ISOLATING = ("settle", "continue", "sweep", "verify")
 _GLOBAL_FLAGS = ("-v", "--verbose", "-q", "--quiet")
 
 
-def commands() -> list["Command"]:
-    """Every subcommand, in the order `fmubif --help` lists them (imported here, not with this
-    module: `main` starts the helper processes of a command first)."""
-    from . import (branch_commands, compare_command, fmu_commands, plot_command, study_command,
-                   verify_command)
+# The module of each subcommand, in the order `fmubif --help` lists them: a command imports
+# its own module only (tests/test_startup.py checks this against the modules' COMMANDS)
+COMMAND_MODULES = {"info": "fmu_commands", "settle": "fmu_commands",
+                   "continue": "branch_commands", "sweep": "branch_commands",
+                   "cycles": "branch_commands", "verify": "verify_command",
+                   "plot": "plot_command", "study": "study_command",
+                   "compare": "compare_command"}
 
-    return (fmu_commands.COMMANDS + branch_commands.COMMANDS + verify_command.COMMANDS
-            + plot_command.COMMANDS + study_command.COMMANDS + compare_command.COMMANDS)
+
+def commands(only: Optional[str] = None) -> list["Command"]:
+    """Every subcommand, or the one named `only` if there is one by that name (imported here,
+    not with this module: `main` starts the helper processes of a command first)."""
+    names = [only] if only in COMMAND_MODULES else list(COMMAND_MODULES)
+    modules = dict.fromkeys(COMMAND_MODULES[name] for name in names)
+    found = [command for module in modules
+             for command in importlib.import_module(f"{__package__}.{module}").COMMANDS]
+    return [command for command in found if command.name in names]
 
 
 def _subcommand(argv: Sequence[str]) -> Optional[str]:
@@ -53,7 +63,8 @@ def _subcommand(argv: Sequence[str]) -> Optional[str]:
     return None
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(only: Optional[str] = None) -> argparse.ArgumentParser:
+    """The parser of every subcommand, or of the one named `only` alone (when there is one)."""
     parser = argparse.ArgumentParser(
         prog="fmubif", description="Bifurcation analysis of FMI 2.0 Model Exchange FMUs")
     noise = parser.add_mutually_exclusive_group()
@@ -63,7 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="formats of every figure written, comma-separated from png, pdf, svg "
                              "(default png; `fmubif --figures pdf plot FOLDER` adds them later)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for command in commands():
+    for command in commands(only):
         sp = sub.add_parser(command.name, help=command.help, description=command.help)
         command.add_arguments(sp)
         sp.set_defaults(run=command.run)
@@ -126,7 +137,7 @@ def _start_helpers(argv: Sequence[str]) -> None:
 def _run(argv: Sequence[str]) -> int:
     from .. import results
 
-    parser = build_parser()
+    parser = build_parser(_subcommand(argv))
     args = parser.parse_args(argv)
     _configure_logging(args.verbose)
     formats = results.figure_formats

@@ -7,12 +7,15 @@ FMI 2.0 with a <ModelExchange> element and holds what the harness relies on (uni
 numbers that are numbers, every state derivative tied to its state), and a binary for this
 platform. A model description that fails fmpy's strict validation (XML schema, variable
 naming convention, model structure) is loaded anyway with a warning: vendor FMUs often
-break a rule that does not matter to an importer.
+break a rule that does not matter to an importer. That validation's verdict is kept on disk
+(`validation_cache`), by the description's content, for the next command on the same FMU.
 """
 from __future__ import annotations
 
 import copy
 import functools
+import hashlib
+import os
 import re
 import shutil
 import tempfile
@@ -35,6 +38,7 @@ MAX_UNPACKED_BYTES = 4 * 2**30
 # The binary's path is built from the model identifier: a C identifier, as FMI requires.
 _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 _VALIDATION_WARNINGS: dict = {}  # the warnings registry of `_warn`
+CACHE_ENV = "FMUBIF_CACHE"  # the validation cache's folder, or "off"
 
 
 def check_fmu(path: Path | str) -> ModelDescription:
@@ -217,7 +221,23 @@ def _is_real(text: str) -> bool:
 
 
 def _validation_problem(path: Path) -> str:
-    """What fmpy's strict validation finds wrong with the model description, '' if nothing."""
+    """What fmpy's strict validation finds wrong with the model description, '' if nothing;
+    kept in the validation cache, as it depends on nothing but the description's text and
+    fmpy's version (the gear's takes about a second, a 3-state FMU's a tenth, with the
+    grammar library fmpy loads for it: more than some commands' numbers)."""
+    cached = _cache_file(path)
+    if cached is not None:
+        try:
+            return cached.read_text(encoding="utf-8")
+        except OSError:  # not there yet (or unreadable): validate
+            pass
+    problem = _strict_validation(path)
+    if cached is not None:
+        _store(cached, problem)
+    return problem
+
+
+def _strict_validation(path: Path) -> str:
     try:
         read_model_description(str(path), validate=True, validate_variable_names=True,
                                validate_model_structure=True)
@@ -227,6 +247,44 @@ def _validation_problem(path: Path) -> str:
     except Exception as exc:  # fmpy's strict checks can trip over what its lenient reading took
         return f"fmpy's strict validation of the model description failed ({exc}); loading it anyway"
     return ""
+
+
+def validation_cache() -> Path | None:
+    """The folder of the validation cache: $FMUBIF_CACHE, else fmubif/ in $XDG_CACHE_HOME or
+    ~/.cache; None when FMUBIF_CACHE is 'off'."""
+    given = os.environ.get(CACHE_ENV)
+    if given == "off":
+        return None
+    if given:
+        return Path(given)
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "fmubif"
+
+
+def _cache_file(path: Path) -> Path | None:
+    """Where the verdict on this description's text under this fmpy is kept."""
+    folder = validation_cache()
+    if folder is None:
+        return None
+    if path.is_dir():
+        text = (path / MODEL_DESCRIPTION).read_bytes()
+    else:
+        with zipfile.ZipFile(path) as zf:
+            text = zf.read(MODEL_DESCRIPTION)
+    digest = hashlib.sha256(f"fmpy {fmpy.__version__}\n".encode() + text).hexdigest()
+    return folder / "validation" / f"{digest}.txt"
+
+
+def _store(file: Path, problem: str) -> None:
+    """Keep a verdict (written whole, then moved into place, for concurrent commands); a
+    cache that cannot be written only costs the next command the validation."""
+    try:
+        file.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=file.parent, suffix=".tmp")
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(problem)
+        os.replace(tmp, file)
+    except OSError:
+        pass
 
 
 def _warn(path: Path, message: str) -> None:
