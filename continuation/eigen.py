@@ -6,7 +6,6 @@ from typing import Optional
 
 import numpy as np
 import scipy.linalg as sla
-import scipy.sparse.linalg as spla
 from scipy.linalg import lapack
 
 from .options import ContinuationOptions
@@ -178,6 +177,8 @@ def _arpack(Jc: Array, k: int, sigma: complex, tol: float = 0.0) -> tuple[Array,
     all k converged. The LU factors are applied through LAPACK directly: scipy's own
     operator re-checks its input on every application, which costs more than the solve
     itself at n ~ 100-1000."""
+    import scipy.sparse.linalg as spla  # here: a small system's command needs no ARPACK
+
     n = Jc.shape[0]
     lu, piv, info = lapack.zgetrf(Jc - sigma * np.eye(n))
     if info != 0:  # sigma is an eigenvalue to working precision: move it off a little
