@@ -90,6 +90,7 @@ class CompiledCalls:
         self._rows = np.asarray(rows, dtype=np.uintp)
         self._stop = _Stop()
         self._stop_ref = byref(self._stop)  # made once: each byref costs a little
+        self._component: Optional[int] = None
         self._allocate(1)
 
     def _allocate(self, points: int) -> None:
@@ -97,7 +98,8 @@ class CompiledCalls:
         (taking an array's address costs microseconds, more than copying an 80-state vector)."""
         self._x = np.empty((points, self.model.n_states))
         self._dx = np.empty_like(self._x)
-        self._addresses = [a.ctypes.data for a in (self._x, self._dx, self._rows)]
+        self._buffers = (*(c_void_p(a.ctypes.data) for a in (self._x, self._dx, self._rows)),
+                         c_size_t(self._rows.size), self._stop_ref)
 
     def derivatives(self, states: Array) -> tuple[Array, Optional[int]]:
         """The derivatives at each row of `states` (full state vectors) in one loop, and the
@@ -110,10 +112,10 @@ class CompiledCalls:
         stop = self._stop
         stop.reason = -1
 
+        args = self._derivative_arguments(m)
+
         def loop() -> Optional[tuple[str, int, str]]:
-            x, dx, rows = self._addresses
-            if not self._lib.fc_derivatives(self._set_states, self._get_derivatives, self.model.component,
-                                            self.model.n_states, m, x, dx, rows, self._rows.size, self._stop_ref):
+            if not self._lib.fc_derivatives(*args):
                 self.model.counters.derivatives += m
                 return None
             # every fmi2GetDerivatives made counts, a failed one too (as when called from Python)
@@ -122,6 +124,16 @@ class CompiledCalls:
 
         self.model.run_compiled("fmi2GetDerivatives", loop)
         return self._dx[:m].copy(), (stop.index if stop.reason == _NOT_FINITE else None)
+
+    def _derivative_arguments(self, m: int) -> tuple:
+        """fc_derivatives' arguments for m points, all but m converted to ctypes once: ctypes
+        converts each Python int on every call, a microsecond of a small FMU's call."""
+        component = self.model.component
+        if component != self._component:  # the first call (an instance keeps its component)
+            self._component = component
+            self._model_arguments = (c_void_p(self._set_states), c_void_p(self._get_derivatives),
+                                     c_void_p(component), c_size_t(self.model.n_states))
+        return (*self._model_arguments, c_size_t(m), *self._buffers)
 
     def directional(self, unknowns: Sequence[int], knowns: Sequence[int]) -> Array:
         """Row k: d(unknowns)/d(knowns[k]) (value references), one fmi2GetDirectionalDerivative

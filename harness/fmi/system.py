@@ -162,8 +162,9 @@ class FmuSystem:
 
     # ---- evaluation ---------------------------------------------------------------------
 
-    def _full_state(self, x: Array, p: Array) -> Array:
-        """Push changed parameters; the full state vector of x and the pinned states."""
+    def _full_state(self, x: Array, p: Array, copy: bool = True) -> Array:
+        """Push changed parameters; the full state vector of x and the pinned states (x itself
+        without `copy` when no state is pinned, for a caller that only reads it)."""
         p = np.asarray(p, dtype=float).reshape(-1)
         x = np.asarray(x, dtype=float).reshape(-1)
         if p.shape != (len(self.bindings),):
@@ -178,7 +179,7 @@ class FmuSystem:
         if any(changed):
             push(self.model, self.bindings, p, np.array(changed))
         if not self._pinned:
-            return x.copy()
+            return x.copy() if copy else x
         full = np.empty(self.model.n_states)
         full[self._free] = x
         for i, b in enumerate(self.bindings):
@@ -193,7 +194,7 @@ class FmuSystem:
         return full
 
     def _derivatives(self, x: Array, p: Array) -> Array:
-        return self._evaluate(self._full_state(x, p)[None, :], p)[0]
+        return self._evaluate(self._full_state(x, p, copy=False)[None, :], p)[0]
 
     def _evaluate(self, states: Array, p: Array) -> Array:
         """The free states' derivatives at each row of `states` (full state vectors), the FMU
