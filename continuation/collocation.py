@@ -36,6 +36,7 @@ in newtons does not swamp an angle in radians.
 """
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from dataclasses import dataclass, field
@@ -122,6 +123,36 @@ class Evaluation:
         return None if self.blocks is None else self.coll.sparse_jacobian(self)
 
 
+@dataclass(frozen=True)
+class _Reference:
+    """What ncol-point collocation on the reference interval [0, 1] is made of, whatever the
+    mesh: the Lagrange basis on ncol + 1 equidistant nodes, the Gauss-Legendre points with the
+    basis and its derivative there, and ncol + 1 Gauss points (which integrate the product of
+    two profiles, of degree 2 ncol, exactly) with int_0^1 L_l L_k ds."""
+
+    basis: LagrangeBasis
+    gauss_basis: LagrangeBasis  # through the collocation points
+    zc: Array
+    wc: Array
+    Lc: Array
+    Dc: Array
+    wq: Array
+    Lq: Array
+    Dq: Array
+    product_weights: Array
+
+    @staticmethod
+    @functools.lru_cache(maxsize=None)
+    def of(ncol: int) -> "_Reference":
+        basis = LagrangeBasis(np.linspace(0.0, 1.0, ncol + 1))
+        zc, wc = gauss_legendre(ncol)
+        zq, wq = gauss_legendre(ncol + 1)
+        Lq = basis.values(zq)
+        return _Reference(basis, LagrangeBasis(zc), zc, wc, basis.values(zc),
+                          basis.values(zc, 1), wq, Lq, basis.values(zq, 1),
+                          np.einsum("m,ml,mk->lk", wq, Lq, Lq))
+
+
 class Collocation:
     """The discretisation of periodic orbits of an n-dimensional system on a fixed mesh."""
 
@@ -137,16 +168,9 @@ class Collocation:
         if self.mesh.shape != (ntst + 1,) or np.any(np.diff(self.mesh) <= 0):
             raise ValueError("the mesh must increase from 0 to 1 with ntst + 1 points")
         self.h = np.diff(self.mesh)
-        self.basis = LagrangeBasis(np.linspace(0.0, 1.0, ncol + 1))
-        zc, self.wc = gauss_legendre(ncol)
-        self.zc = zc
-        self.gauss_basis = LagrangeBasis(zc)  # through the collocation points of an interval
-        self.Lc = self.basis.values(zc)
-        self.Dc = self.basis.values(zc, 1)
-        # ncol + 1 Gauss points integrate the product of two profiles (degree 2 ncol) exactly
-        zq, self.wq = gauss_legendre(ncol + 1)
-        self.Lq = self.basis.values(zq)
-        self.Dq = self.basis.values(zq, 1)
+        ref = _Reference.of(self.ncol)  # a new mesh (every few points of a family) reuses it
+        self.basis, self.gauss_basis, self.zc, self.wc = ref.basis, ref.gauss_basis, ref.zc, ref.wc
+        self.Lc, self.Dc, self.wq, self.Lq, self.Dq = ref.Lc, ref.Dc, ref.wq, ref.Lq, ref.Dq
         self.n_nodes = ntst * ncol + 1
         self.size = self.n_nodes * n + 2          # unknowns: nodes, T, lam
         self.iT, self.ilam = self.n_nodes * n, self.n_nodes * n + 1
@@ -157,9 +181,9 @@ class Collocation:
                       ).ravel()
         self.times = np.append(self.times, 1.0)   # scaled time of every node
         self._pattern()
-        w_nodes = self._node_weight_matrix()
-        self.node_weights = np.asarray(w_nodes.sum(axis=1)).ravel()  # int_0^1 L_node ds
-        self.weight = sp.kron(w_nodes, sp.diags(self.scales ** -2.0), format="csr")
+        # int_0^1 L_l L_k ds on each interval, and int_0^1 L_node ds
+        self._local_weights = self.h[:, None, None] * ref.product_weights[None]
+        self.node_weights = self._by_node(self._local_weights.sum(axis=2))
         # |unknown| and |residual row| in units of the scales (nodes and collocation rows
         # per state; T, lam, phase and border rows as they are)
         per_node = np.tile(1.0 / self.scales, self.n_nodes)
@@ -176,16 +200,20 @@ class Collocation:
         self._block_cols = np.broadcast_to(start + np.arange((ncol + 1) * n), shape).ravel()
         self.n_colloc = self.ntst * ncol * n
 
-    def _node_weight_matrix(self) -> sp.csr_matrix:
-        """W with int_0^1 x y ds = X . (W Y) for the node values X, Y of scalar profiles;
-        `weight` is W for vectors, <x, y> = sum_i x_i y_i / scales_i^2."""
-        local = np.einsum("m,ml,mk->lk", self.wq, self.Lq, self.Lq)
-        blocks = self.h[:, None, None] * local[None]
-        idx = self.node_index
-        rows = np.repeat(idx, self.ncol + 1, axis=1).ravel()
-        cols = np.tile(idx, (1, self.ncol + 1)).ravel()
-        return sp.coo_matrix((blocks.ravel(), (rows, cols)),
-                             shape=(self.n_nodes, self.n_nodes)).tocsr()
+    def _by_node(self, values: Array) -> Array:
+        """Per node, the sum of per-interval values (ntst, ncol + 1, ...) at its nodes: a mesh
+        point is the last node of one interval and the first of the next."""
+        out = np.empty((self.n_nodes, *values.shape[2:]))
+        out[:-1] = values[:, :-1].reshape(-1, *values.shape[2:])
+        out[-1] = 0.0
+        out[self.mesh_nodes[1:]] += values[:, -1]
+        return out
+
+    def _weigh(self, nodes: Array) -> Array:
+        """W Y for node values Y (n_nodes, n), where int_0^1 <x, y> ds = X . (W Y), states
+        measured in their scales: <x, y> = sum_i x_i y_i / scales_i^2."""
+        local = self._local_weights @ nodes[self.node_index]          # (ntst, ncol + 1, n)
+        return self._by_node(local) / self.scales ** 2
 
     def nodes(self, u: Array) -> Array:
         return u[: self.iT].reshape(self.n_nodes, self.n)
@@ -196,7 +224,7 @@ class Collocation:
     # --- inner products ----------------------------------------------------------------
     def weighted(self, v: Array) -> Array:
         """The row w with w . u = <v, u>: int <v_x, u_x> ds + v_T u_T + v_lam u_lam."""
-        return np.concatenate([self.weight @ v[: self.iT], v[self.iT:]])
+        return np.concatenate([self._weigh(self.nodes(v)).ravel(), v[self.iT:]])
 
     def inner(self, v: Array, u: Array) -> float:
         return float(self.weighted(v) @ u)
@@ -206,9 +234,7 @@ class Collocation:
         xr = ref_nodes[self.node_index]                               # (ntst, ncol+1, n)
         dref = np.einsum("ml,jln->jmn", self.Dq, xr)                  # h cancels with ds
         contrib = np.einsum("m,ml,jmn->jln", self.wq, self.Lq, dref)
-        row = np.zeros((self.n_nodes, self.n))
-        np.add.at(row, self.node_index, contrib)
-        return np.concatenate([(row / self.scales ** 2).ravel(), [0.0, 0.0]])
+        return np.concatenate([(self._by_node(contrib) / self.scales ** 2).ravel(), [0.0, 0.0]])
 
     def mean(self, nodes: Array) -> Array:
         """int_0^1 x ds, per state."""
@@ -218,7 +244,7 @@ class Collocation:
         """int <x_a - mean(x_a), x_b - mean(x_b)> ds of two orbits (node arrays): negative
         when b is a's oscillation turned over, as after passing through zero amplitude."""
         da, db = a - self.mean(a), b - self.mean(b)
-        return float(da.ravel() @ (self.weight @ db.ravel()))
+        return float(np.sum(da * self._weigh(db)))
 
     # --- profiles ----------------------------------------------------------------------
     def evaluate_profile(self, nodes: Array, s: Array) -> Array:

@@ -14,11 +14,12 @@ def nodes_of(coll: Collocation, *functions) -> np.ndarray:
     return np.column_stack([fun(coll.times) for fun in functions])
 
 
-def test_weight_matrix_integrates_products_of_profiles_exactly():
+def test_the_inner_product_integrates_products_of_profiles_exactly():
     coll = Collocation(1, 5, 4, MESH)
     X = nodes_of(coll, lambda s: s ** 4 - 2 * s ** 2)  # represented exactly (degree 4)
     exact = 1 / 9 - 4 / 7 + 4 / 5                      # int_0^1 (s^4 - 2 s^2)^2 ds
-    assert X.ravel() @ (coll.weight @ X.ravel()) == pytest.approx(exact, rel=1e-13)
+    u = coll.pack(X, 0.0, 0.0)                          # T and lam add their squares
+    assert coll.inner(u, u) == pytest.approx(exact, rel=1e-13)
 
 
 def test_phase_row_is_the_integral_against_the_reference_derivative():
