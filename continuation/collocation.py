@@ -311,8 +311,8 @@ class Collocation:
         X = self.nodes(u)
         T, lam = float(u[self.iT]), float(u[self.ilam])
         Xj = X[self.node_index]                                       # (ntst, ncol+1, n)
-        Xc = np.einsum("kl,jln->jkn", self.Lc, Xj).reshape(-1, n)     # collocation points
-        dX = np.einsum("kl,jln->jkn", self.Dc, Xj) / self.h[:, None, None]
+        Xc = (self.Lc @ Xj).reshape(-1, n)                            # collocation points
+        dX = (self.Dc @ Xj) / self.h[:, None, None]
         if not jacobian:
             F = ext.f_many(Xc, lam)
             return Evaluation(self._residual(X, dX, T, F))
@@ -546,7 +546,7 @@ class CondensedLU:
                               b[nc + n:] - self.interior @ g[:, :-n].ravel()])
         z = self.lu.solve(rhs) if self.dense is None else _getrs(*self.dense, rhs)[0]
         mesh, t = z[:-2].reshape(ntst + 1, n), z[-2:]
-        y = g - np.einsum("jkn,jn->jk", core.G, mesh[:-1]) - core.E @ t
+        y = g - (core.G @ mesh[:-1, :, None])[:, :, 0] - core.E @ t
         x = np.empty(coll.size)
         X = x[: coll.iT].reshape(coll.n_nodes, n)
         X[coll.mesh_nodes] = mesh
