@@ -1,6 +1,7 @@
 """A small FMU's whole command against the bare imports it cannot do without: `fmubif -q
 continue` on the 2-state Oscillator fixture (c from 0.5 to -0.5 through its Hopf point at c = 0),
-isolated (the default for an FMU fmubif did not build) and in process, and
+isolated (the default for an FMU fmubif did not build), in process, and in process without a
+figure (`--figures none`, a scripted run's), and
 `python -c "import numpy, scipy.linalg, fmpy"`, interleaved round by round in fresh
 interpreters; the minimum of each is kept (the machine's other load only adds). The phases of
 one more run of each command come from benchmarks/command_phases.py: seconds from the
@@ -22,7 +23,11 @@ from .table import Row
 ROUNDS = 5
 BARE = [sys.executable, "-c", "import numpy, scipy.linalg, fmpy"]
 BRANCH = ["--param", "c", "--start", "0.5", "--stop", "-0.5"]
-MODES = {"isolated (the default)": [], "in process (--no-isolate)": ["--no-isolate"]}
+# the command's global options and its own, by mode
+MODES = {"isolated (the default)": ([], []),
+         "in process (--no-isolate)": ([], ["--no-isolate"]),
+         "in process, no figure (--figures none --no-isolate)": (["--figures", "none"],
+                                                                 ["--no-isolate"])}
 # (label of the phase, stamp at its end) in the order of the command
 PHASES = (("interpreter", "interpreter"), ("imports", "imports"),
           ("checks", "FMU open begins"), ("FMU open", "FMU open"), ("settle", "settled"),
@@ -40,11 +45,11 @@ def _wall(argv: list[str]) -> float:
     return time.perf_counter() - start
 
 
-def _command(fmu: Path, mode: list[str], out: Path) -> list[str]:
-    return ["-q", "continue", str(fmu), *BRANCH, *mode, "--out", str(out)]
+def _command(fmu: Path, mode: tuple[list[str], list[str]], out: Path) -> list[str]:
+    return ["-q", *mode[0], "continue", str(fmu), *BRANCH, *mode[1], "--out", str(out)]
 
 
-def _phases(fmu: Path, mode: list[str], out: Path) -> str:
+def _phases(fmu: Path, mode: tuple[list[str], list[str]], out: Path) -> str:
     """'imports 0.41, checks 0.52, ...': when each phase ended, seconds from the start."""
     argv = [sys.executable, "-m", "benchmarks.command_phases", repr(time.monotonic()),
             *_command(fmu, mode, out)]
@@ -60,10 +65,10 @@ def run() -> list[Row]:
         for k in range(ROUNDS):
             walls["bare"].append(_wall(BARE))
             for name, mode in MODES.items():
-                out = Path(tmp) / f"{len(walls[name])}-{name.split()[0]}"
+                out = Path(tmp) / f"{k}-{list(MODES).index(name)}"
                 walls[name].append(_wall([sys.executable, "-m", "harness", *_command(fmu, mode, out)]))
-        phases = {name: _phases(fmu, mode, Path(tmp) / f"phases-{name.split()[0]}")
-                  for name, mode in MODES.items()}
+        phases = {name: _phases(fmu, mode, Path(tmp) / f"phases-{i}")
+                  for i, (name, mode) in enumerate(MODES.items())}
     bare = min(walls["bare"])
     rows = [Row("python -c 'import numpy, scipy.linalg, fmpy'", bare, "s",
                 f"min of {ROUNDS}, interleaved with the commands below")]

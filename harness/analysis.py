@@ -17,6 +17,7 @@ import numpy as np
 
 from continuation import Branch, ContinuationOptions, Steps
 
+from . import results
 from .errors import FmiCallError, FmuError, FmuWorkerError, NonFiniteError, SettleError
 from .figure_process import Figure, FigureProcess
 from .fmi.archive import check_fmu
@@ -172,6 +173,8 @@ def write_branch(run: BranchRun, out: Path, y: str | int = "norm", overwrite: bo
                                overwrite)
     if figures is not None:
         drawn = figures.draw([Figure("branch", str(document), str(out / "branch.png"), overwrite)])
+    elif not results.figure_formats:  # --figures none
+        drawn = []
     else:
         from . import plots  # here: a command whose plotting process draws needs none of it
 
@@ -311,6 +314,8 @@ def write_sweep(sweep: SweepRun, out: Path, overwrite: bool = False,
     if figures is not None:
         drawn = figures.draw([Figure(kind, str(document), str(out / f"{kind}.png"), overwrite)
                               for kind in ("sweep", "boundary")])
+    elif not results.figure_formats:  # --figures none
+        drawn = []
     else:
         from . import plots
 

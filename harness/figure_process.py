@@ -102,6 +102,10 @@ class InProcess:
     that drew before): a process of their own would only import it again."""
 
     def draw(self, figures: Sequence[Figure]) -> list[Path]:
+        from . import results
+
+        if not results.figure_formats:  # --figures none: not even matplotlib is imported
+            return []
         return [p for f in figures for p in _draw(f)]
 
     def close(self) -> None:
@@ -128,11 +132,15 @@ def discard_prestarted() -> None:
 @contextlib.contextmanager
 def figure_process() -> Iterator[FigureProcess | InProcess]:
     """A plotting process for the block (the prestarted one, if any), stopped at its end; or,
-    with matplotlib imported in this process already, this process."""
+    with matplotlib imported in this process already or no figure format asked for, this
+    process."""
+    from . import results
+
     if _PRESTARTED:
         figures: FigureProcess | InProcess = _PRESTARTED.pop()
     else:
-        figures = InProcess() if _matplotlib_loaded() else FigureProcess()
+        here = _matplotlib_loaded() or not results.figure_formats
+        figures = InProcess() if here else FigureProcess()
     try:
         yield figures
     finally:

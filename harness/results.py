@@ -97,12 +97,16 @@ def write_text_atomic(path: Path | str, text: str, overwrite: bool = False) -> P
 
 
 def set_figure_formats(formats: Sequence[str]) -> None:
-    """The formats every figure of this process is saved in from now on."""
+    """The formats every figure of this process is saved in from now on; 'none' alone: no
+    figures at all (a scripted run's; `fmubif plot` draws them later from the result files)."""
     global figure_formats
+    if list(formats) == ["none"]:
+        figure_formats = ()
+        return
     unknown = sorted(set(formats) - set(FIGURE_FORMATS))
     if unknown or not formats:
         raise ValueError(f"figure formats {', '.join(unknown) or '(none)'}: choose from "
-                         f"{', '.join(FIGURE_FORMATS)}")
+                         f"{', '.join(FIGURE_FORMATS)}, or none alone")
     figure_formats = tuple(dict.fromkeys(formats))
 
 

@@ -70,3 +70,20 @@ def test_a_branch_through_a_hopf_point_loads_no_optimiser_and_no_plotting(oscill
     hopf = [pt for pt in doc["special"] if pt["label"] == "HB"]
     assert len(hopf) == 1 and abs(hopf[0]["p"]) < 1e-8  # the closed form: c = 0
     assert (out / "branch.png").stat().st_size > 0
+
+
+def test_no_figures_draws_nothing_and_loads_no_plotting(oscillator_fmu, tmp_path):
+    """`--figures none` (a scripted run's): the documents only, no plotting process, no
+    matplotlib; `fmubif plot` draws the figure later from them."""
+    out = tmp_path / "b"
+    argv = ["-q", "--figures", "none", "continue", str(oscillator_fmu), "--param", "c",
+            "--start", "0.5", "--stop", "0.1", "--no-isolate", "--out", str(out)]
+    probe = PROBE.format(argv=argv, heavy=HEAVY) + (
+        "from harness import figure_process\n"
+        "print(len(figure_process._PRESTARTED))\n")
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                          check=True)
+    assert done.stdout.strip().splitlines()[-2:] == ["[]", "0"], done.stdout
+    assert sorted(p.name for p in out.iterdir()) == ["branch.json", "timing.json"]
+    assert main(["-q", "plot", str(out)]) == 0
+    assert (out / "branch.png").stat().st_size > 0

@@ -63,6 +63,17 @@ def _subcommand(argv: Sequence[str]) -> Optional[str]:
     return None
 
 
+def _no_figures(argv: Sequence[str]) -> bool:
+    """Whether `argv` asks for no figures (`--figures none`), read as `_subcommand` reads it."""
+    args = iter(argv)
+    for arg in args:
+        if arg == "--figures":
+            return next(args, "").strip().lower() == "none"
+        if arg.startswith("--figures="):
+            return arg.split("=", 1)[1].strip().lower() == "none"
+    return False
+
+
 def build_parser(only: Optional[str] = None) -> argparse.ArgumentParser:
     """The parser of every subcommand, or of the one named `only` alone (when there is one)."""
     parser = argparse.ArgumentParser(
@@ -71,8 +82,9 @@ def build_parser(only: Optional[str] = None) -> argparse.ArgumentParser:
     noise.add_argument("--verbose", "-v", action="store_true", help="show the FMU's log")
     noise.add_argument("--quiet", "-q", action="store_true", help="no progress bars or summaries")
     parser.add_argument("--figures", default="png", metavar="FORMATS",
-                        help="formats of every figure written, comma-separated from png, pdf, svg "
-                             "(default png; `fmubif --figures pdf plot FOLDER` adds them later)")
+                        help="formats of every figure written, comma-separated from png, pdf, svg, "
+                             "or none (default png; `fmubif --figures pdf plot FOLDER` adds them "
+                             "later)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for command in commands(only):
         sp = sub.add_parser(command.name, help=command.help, description=command.help)
@@ -125,7 +137,7 @@ def _start_helpers(argv: Sequence[str]) -> None:
     process's own on the other core. A wrong guess costs an idle process: the command itself
     decides, after parsing (`arguments.start_worker_early`)."""
     command = _subcommand(argv)
-    if command in DRAWING:
+    if command in DRAWING and not _no_figures(argv):
         figure_process.prestart()
     one_process = not {"--no-isolate", "--jobs", "--scheduler"} & set(argv)
     fmus = [a for a in argv if a.endswith(".fmu")]
