@@ -1,7 +1,7 @@
 """A small FMU's whole command against the bare imports it cannot do without: `fmubif -q
 continue` on the 2-state Oscillator fixture (c from 0.5 to -0.5 through its Hopf point at c = 0),
-isolated (the default for an FMU fmubif did not build), in process, and in process without a
-figure (`--figures none`, a scripted run's), and
+isolated (the default for an FMU fmubif did not build) and in process, each with its figure and
+without (`--figures none`, a scripted run's), and
 `python -c "import numpy, scipy.linalg, fmpy"`, interleaved round by round in fresh
 interpreters; the minimum of each is kept (the machine's other load only adds). The phases of
 one more run of each command come from benchmarks/command_phases.py: seconds from the
@@ -26,6 +26,7 @@ BRANCH = ["--param", "c", "--start", "0.5", "--stop", "-0.5"]
 # the command's global options and its own, by mode
 MODES = {"isolated (the default)": ([], []),
          "in process (--no-isolate)": ([], ["--no-isolate"]),
+         "isolated, no figure (--figures none)": (["--figures", "none"], []),
          "in process, no figure (--figures none --no-isolate)": (["--figures", "none"],
                                                                  ["--no-isolate"])}
 # (label of the phase, stamp at its end) in the order of the command
