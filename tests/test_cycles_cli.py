@@ -204,6 +204,35 @@ def test_resume_after_a_budget_and_a_ctrl_c_gives_the_same_family(
         assert [pt[key] for pt in resumed["points"]] == [pt[key] for pt in whole["points"]]
 
 
+@pytest.mark.parametrize("interval, rewrites", [(0.0, "every point"), (1e9, "the first point")])
+def test_a_growing_family_file_is_rewritten_at_most_every_interval(
+        branch_dir: Path, cycles_dir: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        interval: float, rewrites: str) -> None:
+    """With no interval the file is rewritten at every point the continuation reports, with an
+    interval longer than the run at the first point only; the finished document follows
+    either way, the same family as an uninterrupted run's."""
+    import harness.cycles as cycles_module
+
+    monkeypatch.setattr(cycles_module, "CHECKPOINT_SECONDS", interval)
+    written: list[int] = []
+    write = cycles_module.write_text_atomic
+
+    def counting(path: Path, text: str, overwrite: bool = False) -> Path:
+        written.append(len(json.loads(text)["points"]))
+        return write(path, text, overwrite=overwrite)
+
+    monkeypatch.setattr(cycles_module, "write_text_atomic", counting)
+    assert main(["--quiet", "cycles", str(branch_dir), "--hopf", "1", "--out", str(tmp_path)]) == 0
+    doc, whole = family(tmp_path, 1), family(cycles_dir, 1)
+    assert doc["finished"] is True and [pt["p"] for pt in doc["points"]] == \
+        [pt["p"] for pt in whole["points"]]
+    first = len(doc["points"][:2])  # the first report: the Hopf point and the start orbit
+    if rewrites == "every point":  # then each regular point's (a special one's comes with it)
+        assert written[0] == first and len(written) > 20 and written == sorted(written)
+    else:
+        assert written == [first]
+
+
 def test_resume_skips_finished_families(branch_dir: Path, cycles_dir: Path) -> None:
     before = {k: (cycles_dir / f"cycles_{k}.json").read_bytes() for k in (1, 2)}
     clock = time.perf_counter()
