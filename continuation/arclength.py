@@ -135,6 +135,9 @@ class _Continuation:
             try:
                 new, iterations, refreshed = self._step(cur, steps.ds)
             except (EvaluationError, StepFailure, np.linalg.LinAlgError) as exc:
+                bound = self._crossed_bound(cur.u + steps.ds * cur.t)
+                if bound is not None:  # an FMU may refuse values beyond its declared range
+                    return self._end_on_bound(clock, cur, cur.u + steps.ds * cur.t, bound)
                 if not steps.retry_after_failure():
                     self._relabel_last("MX")
                     return self._finish(clock, False,
@@ -144,19 +147,9 @@ class _Continuation:
             angle = float(np.arccos(np.clip(cur.t @ new.t, -1.0, 1.0)))
             if steps.too_sharp(angle):
                 continue
-            lam = new.u[-1]
-            if not self.opts.p_min <= lam <= self.opts.p_max:
-                bound = self.opts.p_max if lam > self.opts.p_max else self.opts.p_min
-                try:
-                    new = self._on_bound(cur, new, bound)
-                except (EvaluationError, StepFailure, np.linalg.LinAlgError) as exc:
-                    self._relabel_last("MX")
-                    return self._finish(clock, False, f"no point on the bound {bound}: {exc}",
-                                        end="failed")
-                self._special_points(cur, new, float(cur.t @ (new.u - cur.u)))
-                self._append(new, "UZ")
-                return self._finish(clock, True, f"reached the bound {self.branch.parameter} = {bound}",
-                                    end="bound")
+            bound = self._crossed_bound(new.u)
+            if bound is not None:
+                return self._end_on_bound(clock, cur, new.u, bound)
             self._special_points(cur, new, steps.ds)
             self._append(new, None)
             cur = new
@@ -200,11 +193,29 @@ class _Continuation:
                                                 float(cur.t @ cur.u) + ds, cur.lu)
         return self._point(u, cur.t), iterations, refreshed
 
-    def _on_bound(self, cur: ev.PointData, new: ev.PointData, bound: float) -> ev.PointData:
-        theta = (bound - cur.u[-1]) / (new.u[-1] - cur.u[-1])
-        u, _, _ = self._newton(cur.u + theta * (new.u - cur.u), self.e_lam, bound)
-        u[-1] = bound  # exact, not within the Newton tolerance
-        return self._point(u, cur.t)
+    def _crossed_bound(self, u: Array) -> Optional[float]:
+        """The bound of the parameter range that u (a point, or a predicted one) is beyond."""
+        lam = u[-1]
+        return self.opts.p_max if lam > self.opts.p_max else self.opts.p_min if \
+            lam < self.opts.p_min else None
+
+    def _end_on_bound(self, clock: float, cur: ev.PointData, beyond: Array, bound: float
+                      ) -> Branch:
+        """The last point, on the bound, between cur and `beyond` (a point past it, or a step
+        that failed past it: an FMU may refuse values beyond its declared range)."""
+        theta = (bound - cur.u[-1]) / (beyond[-1] - cur.u[-1])
+        try:
+            u, _, _ = self._newton(cur.u + theta * (beyond - cur.u), self.e_lam, bound)
+            u[-1] = bound  # exact, not within the Newton tolerance
+            new = self._point(u, cur.t)
+        except (EvaluationError, StepFailure, np.linalg.LinAlgError) as exc:
+            self._relabel_last("MX")
+            return self._finish(clock, False, f"no point on the bound {bound}: {exc}",
+                                end="failed")
+        self._special_points(cur, new, float(cur.t @ (new.u - cur.u)))
+        self._append(new, "UZ")
+        return self._finish(clock, True, f"reached the bound {self.branch.parameter} = {bound}",
+                            end="bound")
 
     def _special_points(self, a: ev.PointData, b: ev.PointData, s_end: float) -> None:
         found, pending = [], []

@@ -26,6 +26,10 @@ if TYPE_CHECKING:
     from .collocation import Collocation
 
 Array = np.ndarray
+# A multiplier within this many times the trivial multiplier's error of the unit circle (and
+# within NEUTRAL_FLOOR, whatever that error) is on it as far as the discretisation can tell.
+NEUTRAL_FACTOR = 10.0
+NEUTRAL_FLOOR = 100 * np.finfo(float).eps
 
 
 def split_trivial(multipliers: Array) -> tuple[complex, Array]:
@@ -35,8 +39,13 @@ def split_trivial(multipliers: Array) -> tuple[complex, Array]:
 
 
 def is_stable_cycle(multipliers: Array) -> bool:
-    """All multipliers but the trivial one strictly inside the unit circle."""
-    return bool(np.all(np.abs(split_trivial(multipliers)[1]) < 1.0))
+    """All multipliers but the trivial one inside the unit circle by more than their error,
+    which the trivial one's distance from 1 measures (NEUTRAL_FACTOR times it, at least
+    NEUTRAL_FLOOR): a second multiplier on the circle to that error, as every orbit of a
+    vertical family has (a linear centre's), leaves the orbit neutral, so not stable."""
+    trivial, others = split_trivial(multipliers)
+    margin = max(NEUTRAL_FACTOR * abs(trivial - 1.0), NEUTRAL_FLOOR)
+    return bool(np.all(np.abs(others) < 1.0 - margin))
 
 
 def _nonreal(mu: Array) -> Array:

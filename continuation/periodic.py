@@ -86,6 +86,9 @@ TRIVIAL_WARN = 1e-3
 # A new orbit whose oscillation is below this fraction of the previous one's has reached
 # the equilibrium (a corrector may also land on the constant orbit there).
 ZERO_AMPLITUDE = 1e-3
+# The parameter's part of a unit tangent below this (ten times the corrector's tolerance) is
+# noise, as along a vertical family (1e-14 there): no fold is read from its sign.
+LPC_FLOOR = 1e-9
 
 
 @dataclass
@@ -616,7 +619,8 @@ class _CycleContinuation:
         il = self.coll.ilam
         # test functions psi(point, s) of the events between a (s = 0) and b (s = s_end)
         events: list[tuple[str, Callable[[_Point, float], float]]] = []
-        if self.opts.detect_lpc and a.t[il] * b.t[il] < 0:
+        if (self.opts.detect_lpc and a.t[il] * b.t[il] < 0
+                and min(abs(a.t[il]), abs(b.t[il])) > LPC_FLOOR):
             events.append(("LPC", lambda pt, s: float(pt.t[il])))
         mu_a, mu_b = _resolved(a), _resolved(b)
         if self.opts.detect_pd and pd_test(mu_a) * pd_test(mu_b) < 0:

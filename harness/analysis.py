@@ -7,7 +7,9 @@ command line in `harness.cli` only parses arguments and calls them.
 """
 from __future__ import annotations
 
+import math
 import time
+import warnings
 from dataclasses import asdict, dataclass, field, replace
 from functools import partial
 from pathlib import Path
@@ -21,6 +23,7 @@ from . import results
 from .errors import FmiCallError, FmuError, FmuWorkerError, NonFiniteError, SettleError
 from .figure_process import Figure, FigureProcess
 from .fmi.archive import check_fmu
+from .fmi.bindings import declared_range
 from .fmi.fmu import FmuModel
 from .fmi.isolation import IsolatedModel, IsolationOptions, open_system
 from .parallel import Parallel, run_tasks
@@ -79,14 +82,32 @@ def variable_units(fmu: Path | str, names: Iterable[str]) -> dict[str, str]:
     return units
 
 
-def continuation_options(request: BranchRequest, residual_floor: float = 0.0) -> ContinuationOptions:
+def parameter_range(request: BranchRequest) -> tuple[float, float]:
+    """The range the model description declares for the branch's parameter, said in a
+    warning where the branch asked for more (the FMU would refuse the values beyond it)."""
+    md = check_fmu(request.fmu)
+    var = next(v for v in md.modelVariables if v.name == request.parameter)
+    declared = declared_range(var)
+    lo, hi = sorted((request.start, request.stop))
+    if lo < declared[0] or hi > declared[1]:
+        warnings.warn(f"{request.fmu}: {request.parameter} is declared within "
+                      f"[{declared[0]:g}, {declared[1]:g}]: the branch from {request.start:g} "
+                      f"to {request.stop:g} stops at that range", stacklevel=2)
+    return declared
+
+
+def continuation_options(request: BranchRequest, residual_floor: float = 0.0,
+                         declared: tuple[float, float] = (-math.inf, math.inf)
+                         ) -> ContinuationOptions:
     """Step sizes scaled to the parameter range, so the defaults suit any FMU's units; the
     corrector's residual tolerance sits above the FMU's own floor (an FMU that solves
-    constraints iteratively cannot return derivatives more exact than its solver)."""
+    constraints iteratively cannot return derivatives more exact than its solver). The
+    branch stops at the parameter's `declared` range (min, max) if it is narrower."""
     span = abs(request.stop - request.start)
+    lo, hi = sorted((request.start, request.stop))
     return ContinuationOptions(
         parameter=request.parameter,
-        p_min=min(request.start, request.stop), p_max=max(request.start, request.stop),
+        p_min=max(lo, declared[0]), p_max=min(hi, declared[1]),
         direction=1 if request.stop >= request.start else -1,
         steps=Steps(ds=span / request.steps, ds_min=span * 1e-9, ds_max=span / 20.0,
                     max_points=request.points,
@@ -147,10 +168,12 @@ def run_branch(request: BranchRequest, progress: bool = False) -> BranchRun:
             bar.n = min(bar.total, abs(p - request.start))
             bar.refresh()
 
+        declared = parameter_range(request)
         try:
             floor = measure_noise(system, eq.x, np.array([request.start]))
             branch = continue_equilibrium(system, eq.x, [request.start],
-                                          continuation_options(request, floor), progress=advance)
+                                          continuation_options(request, floor, declared),
+                                          progress=advance)
         finally:
             bar.close()
         t2 = time.perf_counter()

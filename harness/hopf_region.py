@@ -79,25 +79,36 @@ def unstable_mask(curves: Sequence[np.ndarray], box: Box, unstable: np.ndarray,
 
 # ---- the region of a study's files (sweep.json, hopf_curve_<k>.json) ------------------------
 
+def _unstable(point: Mapping[str, Any]) -> bool:
+    """Whether a branch point is unstable: a neutral one (eigenvalues on the imaginary axis
+    within their error bound, `stable` false) is not; a document from before points had a
+    `stability` has only `stable`."""
+    return point.get("stability", "stable" if point["stable"] else "unstable") == "unstable"
+
+
 def unstable_intervals(branch: Mapping[str, Any]) -> list[tuple[float, float]]:
-    """The parameter intervals where the branch is unstable. An interval ends at the located
-    bifurcation (HB, LP, BP: stored as a point of its own) next to it, else half way to the
-    next stable point."""
+    """The parameter intervals where the branch is unstable (neutral points are not: an
+    undamped chain has no unstable interval). An interval ends at the located bifurcation
+    (HB, LP, BP: stored as a point of its own) or neutral point next to it, else half way
+    to the next stable point."""
     points = branch["points"]
     p = [pt["p"] for pt in points]
     intervals, k = [], 0
     while k < len(points):
-        if points[k]["stable"]:
+        if not _unstable(points[k]):
             k += 1
             continue
         j = k
-        while j + 1 < len(points) and not points[j + 1]["stable"]:
+        while j + 1 < len(points) and _unstable(points[j + 1]):
             j += 1
 
         def edge(inner: int, outer: int) -> float:
             if not 0 <= outer < len(points):
                 return p[inner]
-            return p[outer] if points[outer]["label"] in SPECIAL else 0.5 * (p[inner] + p[outer])
+            # a neutral point next to unstable ones is where the pair crosses, to its bound
+            on_edge = (points[outer]["label"] in SPECIAL
+                       or points[outer].get("stability") == "neutral")
+            return p[outer] if on_edge else 0.5 * (p[inner] + p[outer])
 
         lo, hi = sorted((edge(k, k - 1), edge(j, j + 1)))
         intervals.append((lo, hi))

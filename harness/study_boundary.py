@@ -3,8 +3,11 @@ itself, not only the regular grid.
 
 At a few levels of the sweep parameter spread over the curves' range, every crossing of a
 Hopf curve with the level (the primary parameter there, V_c, interpolated along the curve)
-gets two runs, at V_c (1 - margin) and V_c (1 + margin). Each is expected on its side of the
-curve: unstable inside the region the curves enclose (`harness.hopf_region`), stable outside.
+gets two runs, at V_c (1 - margin) and V_c (1 + margin); a crossing at the primary
+parameter's zero (|V_c| below 1 % of its range: a damping crossing 0, say), where that would
+put both runs on the curve itself, gets them at V_c -+ margin times the range instead. Each
+is expected on its side of the curve: unstable inside the region the curves enclose
+(`harness.hopf_region`), stable outside.
 A crossing is left out, and said why, where the curve runs nearly along the level (at the
 nose it is tangent, and a small step in V does not cross it), where a run would leave the
 box, or where both runs fall on one side (another curve within the margin).
@@ -30,6 +33,9 @@ FOLDER = "boundary"  # out/boundary/runs/<point>.json
 # A crossing counts as transversal when the curve's direction, in units of the ranges, makes
 # at least this sine with the level (about 6 degrees).
 MIN_SINE = 0.1
+# A crossing this close to zero (relative to the primary parameter's range) has its runs'
+# offset measured in the range: margin times |V_c| would not move them off the curve.
+NEAR_ZERO = 0.01
 KEEP = ("verdict", "growth_rate", "seconds", "interface", "window", "window_reason", "message")
 
 
@@ -92,6 +98,12 @@ def boundary_levels(lines: Sequence[np.ndarray], count: int) -> list[float]:
     return [float(np.round(v / step) * step) for v in np.linspace(lo, hi, count + 2)[1:-1]]
 
 
+def _offset_scale(value: float, span: float) -> float:
+    """What a run's relative offset multiplies: the crossing's value, or the range for a
+    crossing at zero."""
+    return value if abs(value) >= NEAR_ZERO * span else span
+
+
 def place_runs(sweep: Mapping[str, Any], curves: Sequence[Mapping[str, Any]], count: int,
                margin: float) -> tuple[list[dict[str, Any]], list[str]]:
     """The runs beside the curves' crossings of `count` levels (curve, level, crossing,
@@ -105,14 +117,15 @@ def place_runs(sweep: Mapping[str, Any], curves: Sequence[Mapping[str, Any]], co
         for k, line in enumerate(lines, 1):
             for value, sine in crossings(line, level, span):
                 at = f"curve {k} at {across} = {level:g}, {parameter} = {value:.6g}"
-                runs = [(offset, value * (1 + offset)) for offset in (-margin, margin)]
+                scale = _offset_scale(value, span[0])
+                runs = [(offset, value + offset * scale) for offset in (-margin, margin)]
                 if sine < MIN_SINE:
                     skipped.append(f"{at}: the curve runs nearly along the level (sine {sine:.2g})")
                 elif any(not box[0][0] <= p <= box[0][1] for _, p in runs):
                     skipped.append(f"{at}: a run {margin:.0%} from it leaves the box")
                 else:
                     planned += [{"curve": k, across: level, "crossing": value, "offset": offset,
-                                 parameter: p} for offset, p in runs]
+                                 "scale": scale, parameter: p} for offset, p in runs]
     if not planned:
         return [], skipped
     inside = unstable_at(sweep, curves, np.array([[r[parameter], r[across]] for r in planned]))
@@ -157,6 +170,14 @@ def run_boundary(sweep: Mapping[str, Any], curves: Sequence[Mapping[str, Any]], 
                         len(records) - len(resumed), len(resumed))
 
 
+def _side(run: Mapping[str, Any], parameter: str) -> str:
+    """Where a run sits from its crossing, for the report ("+2% of V = 6.02")."""
+    crossing = f"{parameter} = {run['crossing']:.6g}"
+    if run.get("scale", run["crossing"]) == run["crossing"]:
+        return f"{run['offset']:+.0%} of {crossing}"
+    return f"{run['offset']:+.0%} of the {parameter} range from {crossing}"
+
+
 def boundary_section(doc: Optional[Mapping[str, Any]]) -> list[str]:
     """report.md's runs beside the curves: one row per run, and how many agree."""
     if doc is None:
@@ -166,7 +187,8 @@ def boundary_section(doc: Optional[Mapping[str, Any]]) -> list[str]:
     levels = ", ".join(f"{v:g}" for v in doc["levels"]) or "none"
     lines = [f"## Runs beside the Hopf curves: {len(runs)} at {margin:.0%} either side", "",
              f"At {across} = {levels}, every crossing of a Hopf curve gets a run {margin:.0%} "
-             f"below and one {margin:.0%} above its {parameter}; each is expected unstable (u) "
+             f"below and one {margin:.0%} above its {parameter} (of the {parameter} range at a "
+             f"crossing within {NEAR_ZERO:.0%} of it from zero); each is expected unstable (u) "
              "inside the region the curves enclose and stable (s) outside (the boundary "
              "figure marks them with diamonds).", ""]
     if runs:
@@ -174,8 +196,8 @@ def boundary_section(doc: Optional[Mapping[str, Any]]) -> list[str]:
                   "growth rate (1/s) | agrees |", "|---|---|---|---|---|---|---|"]
         for r in runs:
             rate = "-" if r.get("growth_rate") is None else f"{r['growth_rate']:.4g}"
-            lines.append(f"| {r[across]:.6g} | {r[parameter]:.6g} | {r['offset']:+.0%} of "
-                         f"{parameter} = {r['crossing']:.6g} on curve {r['curve']} | "
+            lines.append(f"| {r[across]:.6g} | {r[parameter]:.6g} | {_side(r, parameter)} "
+                         f"on curve {r['curve']} | "
                          f"{r['expected']} | {r['verdict']} | {rate} | "
                          f"{'yes' if r['agrees'] else 'no'} |")
         lines.append("")

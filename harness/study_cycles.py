@@ -2,6 +2,10 @@
 branch (drawn above the equilibria in Fig. 6) and, on request, of every branch of the sweep
 (the amplitude map over both parameters), with the report's table of them.
 
+A vertical family (its parameter fixed while the amplitude grows: a linear centre at its
+Hopf point) is tabulated as neutral and said to be so: each of its orbits has a second
+Floquet multiplier at 1, so neither its stability nor its folds can be read.
+
 Families go to out/cycles/cycles_<k>.json (the one-parameter branch) and, for the sweep,
 out/cycles/<across>=<value>/cycles_<k>.json; each is written as its points are found and
 resumed where it stopped (see `harness.cycles`).
@@ -29,11 +33,16 @@ TABLE_ROWS = 6  # points of each family the report tabulates
 # A family ends at one of the branch's Hopf points when it locates a Hopf point this close
 # (relative to the branch's parameter range; both are located to ~1e-8 of it).
 SAME_HOPF = 1e-5
+# A family whose parameter moves less than this (times max(1, |p|)) is vertical: ten times
+# the collocation corrector's tolerance on the parameter (CYCLE_STEPS.newton_tol, absolute
+# in the parameter's own units), so within it the parameter did not move at all.
+VERTICAL = 1e-9
 
 
 @dataclass
 class StudyCycles:
-    """The families of the branch and of the sweep's branches (by level of `across`), and
+    """The families of the branch and of the sweep's branches (by level of `across`; a
+    level without any is left out, so that an empty `sweep` means no amplitude map), and
     the Hopf points whose family could not be computed (level, k, error; level None: the
     study's branch)."""
 
@@ -83,7 +92,7 @@ def run_study_cycles(which: str, out: Path, fmu: Path, across: str,
         result.computed += computed
         if level is None:
             result.branch, result.shared = families, shared
-        else:
+        elif families:
             result.sweep[level] = families
         result.failed += [(level, k, error) for k, error in failed.items()]
     return result
@@ -118,13 +127,39 @@ def _families_of(source: cycles.BranchSource, folder: Path, options: cycles.Fami
     return families, failed, shared, computed
 
 
+def vertical_spread(family: "CycleBranch") -> Optional[float]:
+    """How far the parameter moves over a vertical family (orbits of growing amplitude at
+    one parameter value, as a linear centre has at its Hopf point, l1 = 0); None for a
+    family that moves in its parameter, or is too short to tell."""
+    p = family.p
+    if len(p) < 3 or not np.any(family.amplitude[1:] > 0):
+        return None
+    spread = float(np.ptp(p))
+    return spread if spread <= VERTICAL * max(1.0, float(np.max(np.abs(p)))) else None
+
+
+def _vertical_note(k: int, family: "CycleBranch", spread: float, state: str, label: str,
+                   scale: float) -> str:
+    """Why a vertical family's stability and folds are not read."""
+    i = family.state_names.index(state)
+    folds = ("; its LPC points are noise, not folds" if family.special_of("LPC") else "")
+    return (f"- HB {k}: a vertical family: {family.parameter} stays within {spread:.2g} of "
+            f"{family.points[0].p:.6g} while the amplitude of {label} grows to "
+            f"{float(np.max(family.amplitude[:, i])) * scale:.4g}: the Hopf point is "
+            "degenerate (l1 = 0 and every higher coefficient too, as at a linear centre: "
+            "orbits of every amplitude at one parameter value), each orbit has a second "
+            "Floquet multiplier at 1 (the family's own "
+            f"direction), so its stability is neutral, not read from the multipliers{folds}")
+
+
 def cycles_table(families: Mapping[int, "CycleBranch"], state: str, units: Mapping[str, str],
                  shared: Mapping[int, int] = {}) -> str:
     """A Markdown table of each family at a few of its orbits: the parameter, the amplitude
     of `state` (half of max - min; degrees for radians), the frequency 1 / period and the
-    stability; under it, how each family ended."""
+    stability (neutral for a vertical family); under it, how each family ended."""
     label, scale = axis(units, state)
     lines = []
+    vertical = {k: vertical_spread(f) for k, f in families.items()}
     for k, family in sorted(families.items()):
         if state not in family.state_names or not family.points:
             continue
@@ -135,9 +170,13 @@ def cycles_table(families: Mapping[int, "CycleBranch"], state: str, units: Mappi
         rows = np.unique(np.linspace(0, len(family.points) - 1, TABLE_ROWS).round().astype(int))
         for r in rows:
             pt = family.points[r]
+            stable = "neutral" if vertical[k] is not None else "yes" if pt.stable else "no"
             lines.append(f"| {k} | {pt.p:.4g} | {pt.amplitude[i] * scale:.4g} | "
-                         f"{1.0 / pt.period:.4g} | {'yes' if pt.stable else 'no'} |")
+                         f"{1.0 / pt.period:.4g} | {stable} |")
     ended = [f"- {cycles.describe(k, f)}" for k, f in sorted(families.items())]
+    ended += [_vertical_note(k, families[k], spread, state, label, scale)
+              for k, spread in sorted(vertical.items())
+              if spread is not None and state in families[k].state_names]
     ended += [f"- HB {j}: the family of HB {k} ends there (the same orbits)"
               for j, k in sorted(shared.items())]
     return "\n".join(lines + [""] + ended) if lines else "\n".join(ended)

@@ -110,6 +110,34 @@ def compare_boundaries(first: Sequence[Mapping[str, Any]], second: Sequence[Mapp
             "largest": max(largest) if largest else None}
 
 
+def _without_curves(first: bool, second: bool) -> str:
+    """Which model has no curve, as a sentence's start ("" when both have some)."""
+    return {(True, True): "", (True, False): "The second model has no Hopf curve",
+            (False, True): "The first model has no Hopf curve",
+            (False, False): "Neither model has a Hopf curve"}[(first, second)]
+
+
+def _difference_table(pairs: Sequence[Mapping[str, Any]], parameter: str, across: str) -> list[str]:
+    """The largest difference in `parameter` along each curve and its match, as a table."""
+    lines = [f"Largest difference in {parameter} along each curve, at the levels of {across} "
+             f"that both curves reach (near a nose the curves run almost along the level, so "
+             f"there a small shift in {across} shows as a large one in {parameter}; the noses' "
+             "own difference is given below the table):", "",
+             f"| curve | second's curve | {across} compared | largest difference in "
+             f"{parameter} | relative | at ({parameter}, {across}) |", "|---|---|---|---|---|---|"]
+    for p in pairs:
+        if p["second"] is None:
+            lines.append(f"| {p['first']} | none | - | - | - | - |")
+        elif not p.get("compared"):
+            lines.append(f"| {p['first']} | {p['second']} | none in common | - | - | - |")
+        else:
+            rel = "-" if p["relative"] is None else f"{p['relative']:.3%}"
+            lines.append(f"| {p['first']} | {p['second']} | {p['levels'][0]:.6g} to "
+                         f"{p['levels'][1]:.6g} | {p['largest']:.4g} | {rel} | "
+                         f"{p['at'][0]:.6g}, {p['at'][1]:.6g} |")
+    return lines + [""]
+
+
 def compare_section(doc: Optional[Mapping[str, Any]], second: Mapping[str, Any]) -> list[str]:
     """report.md's two boundaries side by side. `second`: what the second model's phase
     found (its FMU, sweep size, curves and failures)."""
@@ -121,22 +149,13 @@ def compare_section(doc: Optional[Mapping[str, Any]], second: Mapping[str, Any])
              f"FMU: `{second['fmu']}`; the same plan and box, its sweep of "
              f"{second['branches']} branches and {second['curves']} Hopf curve(s) in "
              f"`{SECOND_FOLDER}/`, both boundaries in one figure ({first_label}: black, "
-             f"{second_label}: blue, dashed).", "", "![boundaries](boundary_compare.png)", "",
-             f"Largest difference in {parameter} along each curve, at the levels of {across} "
-             f"that both curves reach (near a nose the curves run almost along the level, so "
-             f"there a small shift in {across} shows as a large one in {parameter}; the noses' "
-             "own difference is given below the table):", "",
-             f"| curve | second's curve | {across} compared | largest difference in "
-             f"{parameter} | relative | at ({parameter}, {across}) |", "|---|---|---|---|---|---|"]
-    for p in doc["curves"]:
-        if not p.get("compared"):
-            lines.append(f"| {p['first']} | {p['second'] or '-'} | none in common | - | - | - |")
-            continue
-        rel = "-" if p["relative"] is None else f"{p['relative']:.3%}"
-        lines.append(f"| {p['first']} | {p['second']} | {p['levels'][0]:.6g} to "
-                     f"{p['levels'][1]:.6g} | {p['largest']:.4g} | {rel} | "
-                     f"{p['at'][0]:.6g}, {p['at'][1]:.6g} |")
-    lines.append("")
+             f"{second_label}: blue, dashed).", "", "![boundaries](boundary_compare.png)", ""]
+    missing = _without_curves(bool(doc["curves"]), bool(second["curves"]))
+    if missing:
+        lines += [f"{missing}, so the boundaries cannot be set side by side (the notes "
+                  f"below; the branches in `sweep.json` and `{SECOND_FOLDER}/sweep.json`).", ""]
+    if doc["curves"]:
+        lines += _difference_table(doc["curves"], parameter, across)
     if doc["largest"] is not None:
         lines += [f"**Largest difference in {parameter} between the boundaries: "
                   f"{doc['largest']:.4g}.**", ""]

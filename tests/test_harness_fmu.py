@@ -1,6 +1,7 @@
 """FmuModel and FmuSystem on TrailingWheel.fmu, checked against the hand-written equations."""
 import logging
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -9,6 +10,7 @@ from harness.errors import FmiCallError, SlowBindingWarning
 from harness.fmi.fmu import FmuModel, Mode
 from harness.fmi.system import FmuSystem, JacobianOptions
 
+CACHE = Path(__file__).parent / ".cache"
 # Points away from the equilibrium, so that every term of the equations matters.
 POINTS = [np.array([0.01, 0.2, 30.0]), np.array([-0.3, -1.5, -800.0]), np.array([0.7, 3.0, 5e3])]
 
@@ -238,3 +240,43 @@ def test_fmu_system_is_a_continuation_system(model, trailing_wheel):
     H_u = extended.H_u(u)
     assert H_u.shape == (3, 4)
     np.testing.assert_allclose(H_u[:, :3], trailing_wheel.jacobian(POINTS[0], V=10.0), rtol=1e-12)
+
+
+@pytest.mark.parametrize("c", [1e-7, 0.5])
+def test_parameter_differences_stay_in_the_declared_range(c):
+    """Faulty.fmu declares c >= 0 and refuses less (x2' = -k x1 - c x2, so df/dc = (0, -x2)).
+    At c = 1e-7 the central step (6e-6) would leave the range: the column is a forward
+    difference then (step 1.5e-8, exact here up to rounding, f being linear in c); at
+    c = 0.5 it stays central. jac_p and linearise_many alike, never asking for c < 0."""
+    from fixtures.faulty_fmu import faulty_fmu
+
+    from harness.fmi.bindings import resolve_bindings
+
+    with FmuModel(faulty_fmu(CACHE)) as faulty:
+        assert resolve_bindings(faulty, ["c"])[0].lower == 0.0
+        system = FmuSystem(faulty, ["c"])
+        x = np.array([0.3, 0.7])
+        np.testing.assert_allclose(system.jac_p(x, [c])[:, 0], [0.0, -0.7], rtol=1e-7, atol=1e-9)
+        P = system.linearise_many(np.array([x, 2 * x]), np.array([c]))[2]
+        np.testing.assert_allclose(P[:, :, 0], [[0.0, -0.7], [0.0, -1.4]], rtol=1e-7, atol=1e-9)
+
+
+def test_a_branch_stops_at_its_parameter_s_declared_range(tmp_path, capsys):
+    """Faulty.fmu declares c >= 0: a branch asked from 0.5 to -0.5 ends at c = 0 on that bound
+    (UZ, success) with a warning saying so, where the FMU would refuse the values below
+    (before: 'corrector failed at the minimum step', the FMU's refusal in its log)."""
+    import json
+
+    from fixtures.faulty_fmu import faulty_fmu
+
+    from harness.cli import main
+
+    fmu = faulty_fmu(CACHE)
+    assert main(["-q", "--figures", "none", "continue", str(fmu), "--param", "c", "--start",
+                 "0.5", "--stop", "-0.5", "--no-isolate", "--out", str(tmp_path)]) == 0
+    err = capsys.readouterr().err
+    assert "c is declared within [0, inf]: the branch from 0.5 to -0.5 stops at that range" in err
+    doc = json.loads((tmp_path / "branch.json").read_text())
+    p = [pt["p"] for pt in doc["points"]]
+    assert min(p) == 0.0 and p[-1] == 0.0 and doc["points"][-1]["label"] == "UZ"
+    assert doc["diagnostics"]["success"]

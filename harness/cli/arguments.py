@@ -1,6 +1,7 @@
 """The arguments several commands share, each defined once: the FMU and its --set values,
---out/--overwrite, --resume/--jobs/--scheduler, the settling and isolation options, and the
-parsers of NAME=VALUE, NAME=LO:HI:N and seconds.
+--out/--overwrite, --resume/--jobs/--scheduler, the settling and isolation options, the
+parsers of NAME=VALUE, NAME=LO:HI:N and seconds, and the checks and messages several commands
+give (an FMU without states, branches without a Hopf point).
 
 A parser raises argparse.ArgumentTypeError with the message the user sees; `harness.cli.main`
 turns one raised while a command runs into a usage error (exit code 2) too.
@@ -11,7 +12,7 @@ import argparse
 import math
 from dataclasses import replace
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import TYPE_CHECKING, Optional, Sequence
 
 from ..errors import FmuError
 from ..fmi import pool
@@ -23,6 +24,9 @@ from ..resume import prepare_folder
 from ..settle import SettleOptions
 from ..study import PLANS, StudyPlan
 from ..timedomain import IntegratorOptions
+
+if TYPE_CHECKING:
+    from continuation import Branch
 
 # ---- parsers ---------------------------------------------------------------------------------
 
@@ -106,10 +110,30 @@ def fmu_and_values(args: argparse.Namespace) -> tuple[Path, dict[str, float]]:
     given = assignments(args.assignments)
     if args.fmu is None:
         return embedded_fmu(), {**default_plan().values, **given}
-    if not check_fmu(args.fmu).derivatives:  # before any work, not in every branch or run
-        raise FmuError(args.fmu, "it has no continuous states (no <Derivatives>): there is no "
-                       "equilibrium to settle, continue or verify")
+    require_states(args.fmu)  # before any work, not in every branch or run
     return args.fmu, given
+
+
+def require_states(fmu: Path) -> None:
+    """An FmuError naming `fmu` if it has no continuous states."""
+    if not check_fmu(fmu).derivatives:
+        raise FmuError(fmu, "it has no continuous states (no <Derivatives>): there is no "
+                       "equilibrium to settle, continue or verify")
+
+
+def no_hopf_reason(branches: Sequence["Branch"]) -> str:
+    """Why there are no Hopf curves or limit cycles: no branch has a Hopf point, and how many
+    of their points are neutral (where no crossing of the imaginary axis can be located)."""
+    points = [pt for b in branches for pt in b.points]
+    neutral = sum(pt.stability == "neutral" for pt in points)
+    one = len(branches) == 1
+    reason = f"no Hopf point (HB) on the {'branch' if one else f'{len(branches)} branches'}"
+    if neutral:
+        reason += (f"; {neutral} of {'its' if one else 'their'} {len(points)} points are "
+                   "neutral (eigenvalues on the imaginary axis within their error bound: an "
+                   "undamped mode or a conserved quantity?), where no pair can be seen to "
+                   "cross it")
+    return reason
 
 
 def add_output_arguments(parser: argparse.ArgumentParser, what: str = "the result files",

@@ -9,20 +9,26 @@ import argparse
 import math
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from continuation import format_special_table
 
 from .. import cycles
-from ..analysis import (BranchRequest, BranchRun, branch_settings, hopf_table, run_branch,
-                        run_sweep, sweep_document, sweep_values, write_branch, write_sweep)
+from ..analysis import (BranchRequest, BranchRun, SweepRun, branch_settings, hopf_table,
+                        run_branch, run_sweep, sweep_document, sweep_values, write_branch,
+                        write_sweep)
+from ..errors import FmuError
 from ..figure_process import figure_process
 from ..results import refuse_existing
 from ..settle import SettleOptions
 from .arguments import (add_fmu_and_values, add_isolation_arguments, add_output_arguments,
                         add_resume_arguments, add_settle_arguments, default_plan, fmu_and_values,
-                        isolation_options, parallel, parse_range, prepare_out, settle_options,
-                        start_worker_early)
+                        isolation_options, no_hopf_reason, parallel, parse_range, prepare_out,
+                        settle_options, start_worker_early)
 from .command import Command, interruptible
+
+if TYPE_CHECKING:
+    from continuation import CycleBranch
 
 # ---- continue and sweep --------------------------------------------------------------------
 
@@ -131,21 +137,10 @@ def run_sweep_command(args: argparse.Namespace) -> int:
                           overwrite=args.overwrite, parallel=jobs, resume=args.resume)
         written = write_sweep(sweep, args.out, overwrite=args.overwrite or args.resume,
                               figures=figures)
+    curves_code = 0
     if args.hopf_curves:
-        bounds = ((min(request.start, request.stop), max(request.start, request.stop)), (lo, hi))
-        from ..hopf_curves import CurveRequest, hopf_curves, write_hopf_curves  # only when asked
-
-        curves, no_curve = hopf_curves(request, sweep, CurveRequest(bounds=bounds), jobs=jobs.jobs)
-        written += write_hopf_curves(curves, sweep_document(sweep), args.out,
-                                     overwrite=args.overwrite or args.resume)
-        if not args.quiet:
-            for k, curve in enumerate(curves, 1):
-                print(f"Hopf curve {k}: {len(curve.points)} points, {curve.message}")
-        for f in no_curve:
-            print(f"fmubif sweep: no Hopf curve from {args.param} = {f[args.param]:g}, "
-                  f"{across} = {f[across]:g}: {f['error']}", file=sys.stderr)
-        if no_curve:
-            return 2
+        curve_files, curves_code = _sweep_curves(args, request, sweep, (lo, hi), jobs.jobs)
+        written += curve_files
     if not args.quiet:
         print(hopf_table([r.branch for r in sweep.runs], across=across))
         if sweep.resumed:
@@ -155,7 +150,33 @@ def run_sweep_command(args: argparse.Namespace) -> int:
     for failure in sweep.failed:
         print(f"fmubif sweep: no branch at {across} = {failure[across]:g}: {failure['error']}",
               file=sys.stderr)
-    return max(_ended_early(sweep.runs, "sweep"), 2 if sweep.failed else 0)
+    return max(_ended_early(sweep.runs, "sweep"), 2 if sweep.failed else 0, curves_code)
+
+
+def _sweep_curves(args: argparse.Namespace, request: BranchRequest, sweep: SweepRun,
+                  levels: tuple[float, float], jobs: int) -> tuple[list[Path], int]:
+    """The Hopf curves of the sweep, written, with a line for each that failed or could not
+    start (exit code 2) or, without any Hopf point, why there are none."""
+    from ..hopf_curves import CurveRequest, hopf_curves, write_hopf_curves  # only when asked
+
+    across = sweep.across
+    bounds = ((min(request.start, request.stop), max(request.start, request.stop)), levels)
+    curves, no_curve = hopf_curves(request, sweep, CurveRequest(bounds=bounds), jobs=jobs)
+    written = write_hopf_curves(curves, sweep_document(sweep), args.out,
+                                overwrite=args.overwrite or args.resume)
+    if not args.quiet:
+        for k, curve in enumerate(curves, 1):
+            print(f"Hopf curve {k}: {len(curve.points)} points, {curve.message}")
+        if not curves and not no_curve and sweep.runs:
+            print(f"no Hopf curves: {no_hopf_reason([r.branch for r in sweep.runs])}")
+    failed = [(k, curve) for k, curve in enumerate(curves, 1) if not curve.success]
+    for k, curve in failed:  # the curve's message says where and why
+        print(f"fmubif sweep: Hopf curve {k} failed: {curve.message}; its {len(curve.points)} "
+              "points are kept", file=sys.stderr)
+    for f in no_curve:
+        print(f"fmubif sweep: no Hopf curve from {args.param} = {f[args.param]:g}, "
+              f"{across} = {f[across]:g}: {f['error']}", file=sys.stderr)
+    return written, 2 if no_curve or failed else 0
 
 
 # ---- cycles ---------------------------------------------------------------------------------
@@ -185,9 +206,26 @@ def add_cycles_arguments(parser: argparse.ArgumentParser) -> None:
     add_resume_arguments(parser)
 
 
+def _budget_hint(family: "CycleBranch") -> str:
+    """What to do about a family out of points: more of them, unless it is vertical (a
+    degenerate Hopf point), which no budget ends."""
+    from ..study_cycles import vertical_spread  # the table's module, not at start-up
+
+    spread = vertical_spread(family)
+    if spread is None:
+        return "; more with --resume and a larger --points"
+    return (f"; it is vertical: {family.parameter} stays within {spread:.2g} of "
+            f"{family.points[0].p:.6g} while the amplitude grows (a degenerate Hopf point, as "
+            "a linear centre's), so more points will not end it, and its orbits are neutral "
+            "whatever their stability says")
+
+
 @interruptible
 def run_cycles_command(args: argparse.Namespace) -> int:
     source = cycles.read_branch(args.branch, args.fmu)
+    if not source.hopf_points:
+        raise FmuError(source.path, f"{no_hopf_reason([source.branch])}: no limit cycles are "
+                       "born on it")
     try:
         ks = cycles.select_hopf(source, args.hopf)
         state = source.plot_state(args.plot_state)
@@ -208,7 +246,7 @@ def run_cycles_command(args: argparse.Namespace) -> int:
     short = [k for k, family in result.families.items() if cycles.ended_early(family)]
     for k in sorted(short):
         family = result.families[k]
-        hint = "; more with --resume and a larger --points" if family.success else ""
+        hint = _budget_hint(family) if family.success else ""
         print(f"fmubif cycles: the family of HB {k} stopped early: {family.message}{hint}; its "
               f"{len(family.points)} points are kept", file=sys.stderr)
     for k, error in sorted(result.failed.items()):

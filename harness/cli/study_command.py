@@ -4,17 +4,21 @@ as a study file describes it. Argument parsing only: the work is in `harness.stu
 from __future__ import annotations
 
 import argparse
+import json
 import os
 from dataclasses import replace
 from pathlib import Path
+from typing import Optional
 
+from ..errors import StudyFileError
 from ..fmi.embedded import DEFAULT_MODEL, embedded_fmu
 from ..study import PLANS, StudyPlan, plan_with, run_study
 from ..study_cycles import CYCLES
 from ..study_file import read_config, write_config
 from ..study_second import second_fmu
 from .arguments import (add_output_arguments, add_resume_arguments, add_set_argument,
-                        add_settle_arguments, assignments, parallel, parse_range, settle_options)
+                        add_settle_arguments, assignments, no_hopf_reason, parallel, parse_range,
+                        require_states, settle_options)
 from .command import Command, interruptible
 
 
@@ -120,6 +124,33 @@ def _study_plan(args: argparse.Namespace, plan: StudyPlan) -> StudyPlan:
     return plan_with(plan, sweep, grid)
 
 
+def _check_study(plan: StudyPlan, fmu: Path, config: Optional[Path]) -> None:
+    """What would fail only after work was done, and leave a manifest behind: an FMU (or
+    second model) without states, a sweep over the primary parameter itself."""
+    for path in [fmu] + ([second_fmu(plan.second_model)] if plan.second_model else []):
+        require_states(path)
+    if config is not None and plan.across == plan.parameter:
+        raise StudyFileError(config, f"key 'across': {plan.across!r} is the primary parameter "
+                             "('parameter') too; the sweep needs a second parameter")
+
+
+def _no_hopf_line(plan: StudyPlan, out: Path) -> Optional[str]:
+    """Why the study has no Hopf curves or limit cycles (those it asked for), when no branch
+    has a Hopf point."""
+    from continuation import Branch
+
+    missing = [what for what, asked in (("Hopf curves", plan.hopf_curves),
+                                        ("limit cycles", plan.cycles != "none")) if asked]
+    if not missing:
+        return None
+    docs = [json.loads((out / "branch.json").read_text(encoding="utf-8")),
+            *json.loads((out / "sweep.json").read_text(encoding="utf-8"))["branches"]]
+    branches = [Branch.from_dict(doc) for doc in docs]
+    if any(b.special_of("HB") for b in branches):
+        return None
+    return f"no {' and no '.join(missing)}: {no_hopf_reason(branches)}"
+
+
 @interruptible
 def run_study_command(args: argparse.Namespace) -> int:
     if args.config is not None:
@@ -139,11 +170,15 @@ def run_study_command(args: argparse.Namespace) -> int:
     if args.write_config:
         print(write_config(plan, fmu), end="")
         return 0
+    _check_study(plan, fmu, args.config)
     report = run_study(args.out, model=plan.model, progress=not args.quiet,
                        overwrite=args.overwrite, parallel=parallel(args), resume=args.resume,
                        plan=plan, fmu=fmu)
     if not args.quiet:
         print(report.read_text(encoding="utf-8"))
+        why = _no_hopf_line(plan, args.out)
+        if why is not None:
+            print(why)
         print(f"wrote {report} and the files beside it")
     return 0
 

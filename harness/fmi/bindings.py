@@ -8,9 +8,10 @@ the paper imposed the runway velocity by overwriting its state.
 """
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass
-from typing import Literal, Mapping, Optional, Sequence
+from typing import Any, Literal, Mapping, Optional, Sequence
 
 import numpy as np
 
@@ -26,13 +27,16 @@ _ALLOWED = {"input": {"input"}, "tunable": {"tunable", "fixed"}, "fixed": {"fixe
 
 @dataclass(frozen=True)
 class Binding:
-    """One continuation parameter: its variable, how it is set, its nominal value."""
+    """One continuation parameter: its variable, how it is set, its nominal value and the
+    range its model description declares (min, max; infinite where it declares none)."""
 
     name: str
     kind: Kind
     value_reference: int
     nominal: float
     state_index: Optional[int] = None  # index in the FMU's state vector, for kind 'state'
+    lower: float = -math.inf
+    upper: float = math.inf
 
 
 def resolve_bindings(
@@ -68,7 +72,8 @@ def resolve_bindings(
         var = model.variable(name)
         bindings.append(Binding(
             name=name, kind=kind, value_reference=var.valueReference, nominal=model.nominal(name),
-            state_index=model.state_names.index(name) if kind == "state" else None))
+            state_index=model.state_names.index(name) if kind == "state" else None,
+            lower=declared_range(var)[0], upper=declared_range(var)[1]))
     return bindings
 
 
@@ -79,3 +84,14 @@ def push(model: FmuModel, bindings: Sequence[Binding], p: np.ndarray, changed: n
         chosen = [i for i, b in enumerate(bindings) if b.kind == kind and changed[i]]
         if chosen:
             setter([bindings[i].name for i in chosen], [float(p[i]) for i in chosen])
+
+
+def declared_range(var: Any) -> tuple[float, float]:
+    """The min and max a model variable declares (on itself, else on its type; checked real
+    numbers when the FMU was read), infinite where it declares none."""
+    def bound(attribute: str, default: float) -> float:
+        text = getattr(var, attribute, None)
+        if text is None:
+            text = getattr(var.declaredType, attribute, None) if var.declaredType else None
+        return default if text is None else float(text)
+    return bound("min", -math.inf), bound("max", math.inf)

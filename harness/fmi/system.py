@@ -276,7 +276,8 @@ class FmuSystem:
                                  .ravel() for v in values])
 
             P[:, :, i] = self._fd(evaluate, p[i:i + 1], np.array([b.nominal]),
-                                  self.jacobian.parameter_method, every_row)[:, 0].reshape(m, self.n)
+                                  self.jacobian.parameter_method, every_row,
+                                  self._range(b))[:, 0].reshape(m, self.n)
         return F, A, P
 
     def outputs(self, x: Array, p: Array, names: Sequence[str]) -> Array:
@@ -342,7 +343,8 @@ class FmuSystem:
                                      for v in values])
 
                 J[:, i] = self._fd(evaluate, p[i:i + 1], np.array([b.nominal]),
-                                   self.jacobian.parameter_method, self._parameter_column)[:, 0]
+                                   self.jacobian.parameter_method, self._parameter_column,
+                                   self._range(b))[:, 0]
         return J
 
     def _compiled_jacobians(self, X: Array, p: Array, seeded: list[int], A: Array,
@@ -379,15 +381,24 @@ class FmuSystem:
             raise NonFiniteError(self.model.path, f"non-finite directional derivative {col}")
         return J
 
+    @staticmethod
+    def _range(b: Binding) -> tuple[Array, Array]:
+        return np.array([b.lower]), np.array([b.upper])
+
     def _fd(self, evaluate: Callable[[Array], Array], v: Array, nominal: Array, kind: str,
-            groups: ColumnGroups) -> Array:
+            groups: ColumnGroups, bounds: Optional[tuple[Array, Array]] = None) -> Array:
         """Finite-difference Jacobian at v of `evaluate` (points as rows -> their values as
         rows), the columns of each group stepped together; step rel * max(|v_j|, nominal_j).
         The points are evaluated in the order of one column at a time (forward: v, then each
         step up; central: up and down by turns), since an FMU's inner solver may warm-start
-        from its last call."""
+        from its last call. Within `bounds` (lower, upper: a variable's declared range,
+        which an FMU may enforce) a step that would leave them goes the other way, one-sided
+        with the forward step where a central one does not fit."""
         rel = _fd_step(kind, self.jacobian.rel_step)
         h = rel * np.maximum(np.abs(v), nominal)
+        if bounds is not None:
+            v, h, kind = _within(v, h, kind, bounds, _fd_step("forward", self.jacobian.rel_step)
+                                 * np.maximum(np.abs(v), nominal))
         columns, g = np.arange(v.size), groups.group
         # each column's rows among the points: stepped up, and the one it is differenced with
         if kind == "forward":  # v, then each group stepped up
@@ -404,3 +415,17 @@ class FmuSystem:
         # column j from its group's points; where a row does not depend on j, the difference
         # is another column's of the group, and the entry a structural zero
         return np.where(groups.pattern, ((values[up] - values[down]) / step[:, None]).T, 0.0)
+
+
+def _within(v: Array, h: Array, kind: str, bounds: tuple[Array, Array], forward: Array
+            ) -> tuple[Array, Array, str]:
+    """Steps for `_fd` that stay within bounds: a central difference that would leave them
+    becomes a forward one (of the forward step size, first order), and a forward step that
+    would leave them is taken backwards, away from the bound it is next to."""
+    lower, upper = bounds
+    if kind == "central":
+        if np.all((v - h >= lower) & (v + h <= upper)):
+            return v, h, kind
+        h, kind = forward, "forward"
+    away = np.where(v + h > upper, -h, h)   # a negative step: backwards
+    return v, away, kind
