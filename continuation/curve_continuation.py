@@ -5,10 +5,11 @@ ending in the two free parameters and one unknown more than equations, by the
 pseudo-arclength predictor, chord corrector and step control of equilibria (arclength.py).
 `CurveSystem` holds the derivative pieces of such defining systems: f_x v by directional
 differences and the second derivatives d(f_x v)/dx, d(f_x v)/da by differences of
-differences. `CurveContinuation` is the loop: start, steps, bounds, codimension-2 points
-located by Brent's method along a segment and inserted in order, diagnostics. Subclasses
-supply the defining system, the start, the data of a point, its test functions and the
-result's points.
+differences (of f_x along v, and where the system has jac_p of f_a along v at the same
+points: an FMU's Jacobian is most of a curve's cost, and its f_p input columns come with
+it). `CurveContinuation` is the loop: start, steps, bounds, codimension-2 points located by
+Brent's method along a segment and inserted in order, diagnostics. Subclasses supply the
+defining system, the start, the data of a point, its test functions and the result's points.
 
 The arclength is measured in a weighted norm |du|_W = |du * weights|: the parameters in
 units of CurveOptions.scales (and a Hopf curve's omega in units of omega_scale), the rest
@@ -97,6 +98,39 @@ class CurveSystem:
         e = v / nv
         return nv * (self.ext.jac_x_at(x + h * e, p) - self.ext.jac_x_at(x - h * e, p)) / (2 * h)
 
+    @property
+    def exact_parameter_columns(self) -> bool:
+        """Does the system give f_x and f_p of its own (an FMU: from one set of directional
+        derivatives per point, f_p's input columns at no extra cost after f_x)?"""
+        return self.ext.has_jac_x and self.ext.has_jac_p
+
+    def jv_derivatives(self, x: Array, p: Array, vs: tuple[Array, ...]
+                       ) -> tuple[Array, list[tuple[Array, Array]]]:
+        """f_a (n x 2) and, for each v of vs, d(f_x v)/dx (n x n) and d(f_x v)/da (n x 2).
+        Where the system has jac_p both derivatives of f_x v come from f_x and f_a at the same
+        two points x +- h v/|v| (f_xa v is the derivative of f_a along v, as f_xx[v, .] is
+        f_x's): per v 2 Jacobians instead of the 4 that differences of f_x v in a1 and a2 add
+        to them (`param_columns`)."""
+        if not self.exact_parameter_columns:
+            f_a, jv_a = self.param_columns(x, p, vs)
+            return f_a, [(self.d_jv_dx(x, p, v), v_a) for v, v_a in zip(vs, jv_a)]
+        return self.param_columns(x, p, ())[0], [self._along(x, p, v) for v in vs]
+
+    def _along(self, x: Array, p: Array, v: Array) -> tuple[Array, Array]:
+        """d(f_x v)/dx and d(f_x v)/da by central differences of f_x and f_a along v."""
+        nv = np.linalg.norm(v)
+        if nv == 0.0:
+            return np.zeros((self.n, self.n)), np.zeros((self.n, 2))
+        h = SECOND_STEP * max(1.0, np.linalg.norm(x, np.inf))
+        e = v / nv
+        (J_up, a_up), (J_dn, a_dn) = (self._linearised(x + s * h * e, p) for s in (1.0, -1.0))
+        return nv * (J_up - J_dn) / (2 * h), nv * (a_up - a_dn) / (2 * h)
+
+    def _linearised(self, x: Array, p: Array) -> tuple[Array, Array]:
+        """f_x and f_a at (x, p), f_a right after f_x (an FMU caches its Jacobian by the point)."""
+        J = self.ext.jac_x_at(x, p)
+        return J, self.ext.jac_p_at(x, p)[:, [self.i1, self.i2]]
+
     def param_columns(self, x: Array, p: Array, vs: tuple[Array, ...]
                       ) -> tuple[Array, list[Array]]:
         """f_a (n x 2) and, for each v of vs, d(f_x v)/da (n x 2)."""
@@ -109,6 +143,8 @@ class CurveSystem:
             up[index] += h
             dn[index] -= h
             f_a[:, k] = (self.ext.f_at(x, up) - self.ext.f_at(x, dn)) / (up[index] - dn[index])
+            if not vs:
+                continue
             up[index], dn[index] = p[index] + hs, p[index] - hs
             # every v at up, then every v at dn: one f_x at each (ExtendedSystem keeps the last)
             above = [self.jv(x, up, v) for v in vs]

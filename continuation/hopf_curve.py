@@ -87,9 +87,8 @@ class HopfSystem(CurveSystem):
         G[n:2 * n, 2 * n:3 * n] = om * np.eye(n)
         G[2 * n:3 * n, n:2 * n] = -om * np.eye(n)
         G[n:2 * n, 3 * n], G[2 * n:3 * n, 3 * n] = vi, -vr
-        G[n:2 * n, :n] = self.d_jv_dx(x, p, vr)
-        G[2 * n:3 * n, :n] = self.d_jv_dx(x, p, vi)
-        f_a, (vr_a, vi_a) = self.param_columns(x, p, (vr, vi))
+        f_a, ((vr_x, vr_a), (vi_x, vi_a)) = self.jv_derivatives(x, p, (vr, vi))
+        G[n:2 * n, :n], G[2 * n:3 * n, :n] = vr_x, vi_x
         G[:n, 3 * n + 1:], G[n:2 * n, 3 * n + 1:], G[2 * n:3 * n, 3 * n + 1:] = f_a, vr_a, vi_a
         G[3 * n:] = self.normalisation_rows()
         return G
@@ -104,6 +103,16 @@ def continue_hopf(system: System, x0: Array, p0: Array, omega0: float,
     parameter fixed. `progress`, if given, gets (point index, a1, a2) after every point.
     """
     return _HopfContinuation(system, x0, p0, omega0, options, progress).run()
+
+
+def correct_hopf(system: System, x0: Array, p0: Array, omega0: float,
+                 options: HopfCurveOptions) -> tuple[Array, Array, float]:
+    """(x, p, omega) of the Hopf point near (x0, p0, omega0) with the second parameter
+    fixed: the corrector of a curve's start alone (no tangent, l1 or eigenvalues), to check
+    a point against a curve. Raises StepFailure or EvaluationError where it does not converge."""
+    run = _HopfContinuation(system, x0, p0, omega0, options, None)
+    x, _, _, om, a = run.dsys.split(run._corrected())
+    return x, run.dsys.params(a), abs(float(om))
 
 
 @dataclass
@@ -137,13 +146,17 @@ class _HopfContinuation(CurveContinuation):
                     "near a Bogdanov-Takens point")
         return ""
 
-    def _start(self) -> _Point:
+    def _corrected(self) -> Array:
+        """The start point u on the defining system, the second parameter fixed."""
         n, i1, i2 = self.n, self.i1, self.i2
         q, _ = hopf_eigenvectors(self.ext.jac_x_at(self.x0, self.p0), self.omega0)
         self.dsys.w = q  # conj(q) . q = 1
         u0 = np.concatenate([self.x0, q.real, q.imag, [self.omega0, self.p0[i1], self.p0[i2]]])
         fix_a2 = np.eye(3 * n + 3)[-1]
-        u, _, _ = self._newton(u0, fix_a2, self.p0[i2])
+        return self._newton(u0, fix_a2, self.p0[i2])[0]
+
+    def _start(self) -> _Point:
+        u = self._corrected()
         H_u = self.dsys.H_u(u)
         t = sla.qr(H_u.T)[0][:, -1]  # null vector of H_u
         if t[-1] * self.opts.direction < 0:

@@ -171,11 +171,18 @@ class ExtendedSystem:
     def jac_x(self, x: Array, lam: float) -> Array:
         return self.jac_x_at(x, self.params(lam))
 
+    @property
+    def has_jac_p(self) -> bool:
+        return self._has_jac_p
+
+    def jac_p_at(self, x: Array, p: Array) -> Array:
+        """The system's own f_p(x, p), (n, len(p)), at a full parameter vector, checked
+        (only for a system with jac_p: see `has_jac_p`)."""
+        return self._call("jac_p", self.system.jac_p, x, p, (self.n, len(p)))
+
     def jac_lam(self, x: Array, lam: float) -> Array:
         if self._has_jac_p:
-            p = self.params(lam)
-            Jp = self._call("jac_p", self.system.jac_p, x, p, (self.n, len(p)))
-            return Jp[:, self.index]
+            return self.jac_p_at(x, self.params(lam))[:, self.index]
         h = FD_STEP * max(1.0, abs(lam))
         hi, lo = lam + h, lam - h
         return (self.f(x, hi) - self.f(x, lo)) / (hi - lo)

@@ -19,6 +19,8 @@ import numpy as np
 
 from continuation import HopfCurve, HopfCurveOptions, Steps, continue_hopf
 from continuation.curve import TURNING_POINT
+from continuation.curve_continuation import FAILURES
+from continuation.hopf_curve import correct_hopf
 
 from .analysis import BranchRequest, SweepRun
 from .fmi.isolation import open_system
@@ -158,16 +160,18 @@ def _crossings(curve: HopfCurve, names: Sequence[str], level: float) -> list[tup
 
 
 def on_curves(request: BranchRequest, sweep: SweepRun, curves: Sequence[HopfCurve],
-              bounds: tuple[tuple[float, float], tuple[float, float]]) -> list[dict[str, Any]]:
+              bounds: tuple[tuple[float, float], tuple[float, float]],
+              jobs: int = 1) -> list[dict[str, Any]]:
     """How far each Hopf point of the sweep lies from the curves, in units of the range of the
     first parameter: the curve's own crossing of the point's level, interpolated between the
     two curve points around it and corrected on the Hopf defining system with the level fixed
     (the polyline alone sags by ~ds^2 between points), against the Hopf point that the branch
     located by Brent's method on its eigenvalues: two methods, one boundary. The nearest
-    crossing counts; a point with none in reach gets distance None."""
+    crossing counts; a point with none in reach gets distance None. The corrections share
+    one FMU instance (two, in two threads, with `jobs` > 1)."""
     names = (sweep.parameter, sweep.across)
     span = bounds[0][1] - bounds[0][0]
-    out = []
+    out, todo = [], []
     for run in sweep.runs:
         level = run.branch.fixed[sweep.across]
         for hopf in run.branch.special_of("HB"):
@@ -176,32 +180,45 @@ def on_curves(request: BranchRequest, sweep: SweepRun, curves: Sequence[HopfCurv
                      for curve in curves for a, b, t in _crossings(curve, names, level)]
             row: dict[str, Any] = {names[0]: hopf.p, names[1]: level, "distance": None}
             if found:
-                _, a, b, t = min(found, key=lambda f: f[0])
-                row.update(_corrected_crossing(request, names, level, a, b, t, bounds))
-                if row.get("on_curve") is not None:
-                    row["distance"] = abs(row["on_curve"] - hopf.p) / span
+                todo.append((row, hopf.p, level, *min(found, key=lambda f: f[0])[1:]))
             out.append(row)
+    if not todo:
+        return out
+    values = {**request.values, names[0]: todo[0][1], names[1]: todo[0][2]}
+    with ExitStack() as stack:
+        systems = [stack.enter_context(open_system(request.fmu, list(names), values,
+                                                   isolate=request.isolate,
+                                                   options=request.isolation))
+                   for _ in range(min(2 if jobs > 1 else 1, len(todo)))]
+
+        def correct(system: Any, share: list[tuple]) -> None:
+            for row, p, level, a, b, t in share:
+                row.update(_corrected_crossing(system, names, level, a, b, t, bounds))
+                if row.get("on_curve") is not None:
+                    row["distance"] = abs(row["on_curve"] - p) / span
+
+        with ThreadPoolExecutor(len(systems), thread_name_prefix="on-curves") as pool:
+            list(pool.map(correct, systems, [todo[k::len(systems)] for k in range(len(systems))]))
     return out
 
 
-def _corrected_crossing(request: BranchRequest, names: Sequence[str], level: float, a: Any, b: Any,
+def _corrected_crossing(system: Any, names: Sequence[str], level: float, a: Any, b: Any,
                         t: float, bounds: tuple[tuple[float, float], tuple[float, float]]
                         ) -> dict[str, Any]:
-    """The Hopf point of the curve at the level, from the interpolation between a and b (the
-    start of a curve: corrected with the second parameter fixed, the eigenvector found again)."""
+    """The Hopf point of the curve at the level, from the interpolation between a and b,
+    corrected with the second parameter fixed (the eigenvector found again), as a curve's
+    start is."""
     v = a.params[names[0]] + t * (b.params[names[0]] - a.params[names[0]])
     x = (1 - t) * a.x + t * b.x
     omega = (1 - t) * a.omega + t * b.omega
-    values = {**request.values, names[0]: v, names[1]: level}
-    with open_system(request.fmu, list(names), values, isolate=request.isolate,
-                     options=request.isolation) as system:
-        p = np.array([v, level])
-        curves = CurveRequest(bounds=bounds)
-        options = _options(tuple(names), curves, 1, _steps(system, x, p, curves, 1), omega)
-        start = continue_hopf(system, x, p, omega, options)
-    if not start.points:
-        return {"on_curve": None, "error": start.message}
-    return {"on_curve": start.points[0].params[names[0]]}
+    p = np.array([v, level])
+    curves = CurveRequest(bounds=bounds)
+    options = _options(tuple(names), curves, 1, _steps(system, x, p, curves, 1), omega)
+    try:
+        _, corrected, _ = correct_hopf(system, x, p, omega, options)
+    except FAILURES as exc:
+        return {"on_curve": None, "error": f"no start point: {exc}"}
+    return {"on_curve": float(corrected[0])}
 
 
 def curve_figure(sweep_doc: dict, curves: Sequence[HopfCurve]) -> Any:

@@ -274,7 +274,7 @@ def _curves_phase(plan: StudyPlan, request: BranchRequest, sweep, out: Path, fin
     curves, no_curve = hopf_curves(request, sweep, CurveRequest(bounds=bounds), jobs=jobs)
     sweep_doc = json.loads((out / "sweep.json").read_text(encoding="utf-8"))
     written = write_hopf_curves(curves, sweep_doc, out, overwrite=final)
-    on = on_curves(request, sweep, curves, bounds)
+    on = on_curves(request, sweep, curves, bounds, jobs)
     write_json_atomic(out / CURVES_FILE, {
         "schema": CURVES_SCHEMA, "files": [p.name for p in written if p.suffix == ".json"],
         "no_curve": no_curve, "on_curves": on}, overwrite=final)
