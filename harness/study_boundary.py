@@ -25,7 +25,7 @@ import numpy as np
 
 from .hopf_region import curve_lines, sweep_box, unstable_at
 from .parallel import Parallel
-from .verify import RunSpec, VerifyOptions, run_points
+from .verify import NEAR_ZERO, RunSpec, VerifyOptions, offset_scale, run_points
 
 BOUNDARY_SCHEMA = "fmubif.boundary_runs/1"
 BOUNDARY_FILE = "boundary_runs.json"
@@ -33,9 +33,6 @@ FOLDER = "boundary"  # out/boundary/runs/<point>.json
 # A crossing counts as transversal when the curve's direction, in units of the ranges, makes
 # at least this sine with the level (about 6 degrees).
 MIN_SINE = 0.1
-# A crossing this close to zero (relative to the primary parameter's range) has its runs'
-# offset measured in the range: margin times |V_c| would not move them off the curve.
-NEAR_ZERO = 0.01
 KEEP = ("verdict", "growth_rate", "seconds", "interface", "window", "window_reason", "message")
 
 
@@ -98,12 +95,6 @@ def boundary_levels(lines: Sequence[np.ndarray], count: int) -> list[float]:
     return [float(np.round(v / step) * step) for v in np.linspace(lo, hi, count + 2)[1:-1]]
 
 
-def _offset_scale(value: float, span: float) -> float:
-    """What a run's relative offset multiplies: the crossing's value, or the range for a
-    crossing at zero."""
-    return value if abs(value) >= NEAR_ZERO * span else span
-
-
 def place_runs(sweep: Mapping[str, Any], curves: Sequence[Mapping[str, Any]], count: int,
                margin: float) -> tuple[list[dict[str, Any]], list[str]]:
     """The runs beside the curves' crossings of `count` levels (curve, level, crossing,
@@ -117,7 +108,7 @@ def place_runs(sweep: Mapping[str, Any], curves: Sequence[Mapping[str, Any]], co
         for k, line in enumerate(lines, 1):
             for value, sine in crossings(line, level, span):
                 at = f"curve {k} at {across} = {level:g}, {parameter} = {value:.6g}"
-                scale = _offset_scale(value, span[0])
+                scale = offset_scale(value, span[0])
                 runs = [(offset, value + offset * scale) for offset in (-margin, margin)]
                 if sine < MIN_SINE:
                     skipped.append(f"{at}: the curve runs nearly along the level (sine {sine:.2g})")

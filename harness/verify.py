@@ -51,6 +51,9 @@ from .timedomain import (AUTO, ClassifyOptions, ClassifyResult, WindowOptions, c
                          run_until_decided, window_judge)
 
 VERIFY_SCHEMA = "fmubif.verify/1"
+# A Hopf point or crossing this close to zero, relative to the primary parameter's range (a
+# damping crossing 0, say), is measured from in units of the range, not of itself.
+NEAR_ZERO = 0.01
 Axis = tuple[str, tuple[float, ...]]
 INTERFACES = ("auto", "CoSimulation", "ModelExchange")
 ISOLATED = ("it runs isolated, and Co-Simulation would load it into this process "
@@ -367,17 +370,25 @@ def write_verify(run: VerifyRun, out: Path, overwrite: bool = False) -> list[Pat
 
 @dataclass(frozen=True)
 class Comparison:
-    """One run against the continuation: the equilibrium's predicted stability there, and
-    the distance in the primary parameter to the nearest Hopf edge, relative to that edge."""
+    """One run against the continuation: the equilibrium's predicted stability there
+    (neutral: between neutral points of the branch, where only a marginal 'm' agrees), and
+    the distance in the primary parameter to the nearest Hopf edge, relative to that edge
+    (`offset_scale`: to the parameter's range for an edge near zero)."""
 
     point: Mapping[str, float]
     verdict: str
     predicted_stable: bool
     distance: float
+    predicted_neutral: bool = False
+
+    @property
+    def predicted(self) -> str:
+        return "neutral" if self.predicted_neutral else "stable" if self.predicted_stable \
+            else "unstable"
 
     @property
     def agrees(self) -> bool:
-        return self.verdict == ("s" if self.predicted_stable else "u")
+        return self.verdict == {"neutral": "m", "stable": "s", "unstable": "u"}[self.predicted]
 
 
 Edges = list[tuple[float, float, bool, bool]]  # (lo, hi, lo is a bifurcation, hi is one)
@@ -410,15 +421,38 @@ def compare(verify: Mapping[str, Any], sweep: Mapping[str, Any]) -> list[Compari
     if missing:
         raise ValueError(f"verify.json's grid ({verify['axes']}) lacks {sorted(missing)} "
                          f"of sweep.json")
+    points = [pt["p"] for b in sweep["branches"] for pt in b["points"]]
+    span = max(points) - min(points) if points else 0.0
     out = []
     for run in verify["runs"]:
         p, level = run[parameter], run[across]
         edges = _edges_at(sweep, level)
         stable = not any(lo < p < hi for lo, hi, _, _ in edges)
         hopf = [e for lo, hi, is_lo, is_hi in edges for e, is_e in ((lo, is_lo), (hi, is_hi)) if is_e]
-        distance = min((abs(p - e) / abs(e) for e in hopf), default=math.inf)
-        out.append(Comparison({parameter: p, across: level}, run["verdict"], stable, distance))
+        distance = min((abs((p - e) / offset_scale(e, span)) for e in hopf), default=math.inf)
+        out.append(Comparison({parameter: p, across: level}, run["verdict"], stable, distance,
+                              _neutral_at(sweep, p, level)))
     return out
+
+
+def offset_scale(value: float, span: float) -> float:
+    """What a distance from a Hopf point or a crossing at `value` is measured in: the value
+    itself, or the primary parameter's range `span` where the value is within NEAR_ZERO of
+    it from zero (a margin of the value would be no distance at all)."""
+    return value if abs(value) >= NEAR_ZERO * span else span
+
+
+def _neutral_at(sweep: Mapping[str, Any], p: float, level: float) -> bool:
+    """Whether the branch nearest `level` is neutral on both sides of p (its points'
+    `stability`: eigenvalues on the imaginary axis within their error, as an undamped
+    chain's all along)."""
+    across = sweep["across"]
+    branch = min(sweep["branches"], key=lambda b: abs(b["fixed"][across] - level))
+    points = sorted(branch["points"], key=lambda pt: pt["p"])
+    below = [pt for pt in points if pt["p"] <= p][-1:]
+    above = [pt for pt in points if pt["p"] >= p][:1]
+    return bool(below and above) and all(pt.get("stability") == "neutral"
+                                         for pt in below + above)
 
 
 def agreement_table(comparisons: Sequence[Comparison], margin: float) -> str:
@@ -431,6 +465,6 @@ def agreement_table(comparisons: Sequence[Comparison], margin: float) -> str:
     for c in comparisons:
         note = "yes" if c.agrees else ("no" if c.distance > margin else f"(within {margin:.0%})")
         lines.append("| " + " | ".join(f"{c.point[n]:.6g}" for n in names)
-                     + f" | {c.verdict} | {'stable' if c.predicted_stable else 'unstable'} | "
+                     + f" | {c.verdict} | {c.predicted} | "
                      + (f"{c.distance:.1%}" if math.isfinite(c.distance) else "-") + f" | {note} |")
     return "\n".join(lines)

@@ -305,20 +305,20 @@ def test_a_second_model_without_curves_is_said_so(oscillator_study):
     assert "Neither model has a Hopf curve, so" in text and "| curve |" not in text
 
 
-@pytest.mark.xfail(strict=True, reason="harness/verify.py compare: the distance to the HB is "
-                   "relative to |HB|, 1e17 % for an HB at c = 4e-17; measure it relative to "
-                   "max(|HB|, the range of the parameter)")
 def test_the_distance_to_a_hopf_point_at_zero_is_finite(oscillator_study):
+    """An HB at c = 4e-17: the run's distance to it in units of the c range, as the runs
+    beside a curve at zero are placed (before: relative to 4e-17 itself, 1e17 %)."""
     sweep = _read(oscillator_study / "sweep.json")
     (row,) = compare(_read(oscillator_study / "verify.json"), sweep)
-    assert row.distance < 10
+    points = [pt["p"] for b in sweep["branches"] for pt in b["points"]]
+    hopf = [s["p"] for b in sweep["branches"] for s in b["special"] if s["label"] == "HB"]
+    expected = min(abs(row.point["c"] - e) for e in hopf) / (max(points) - min(points))
+    assert row.distance == pytest.approx(expected, rel=1e-9) and row.distance < 1
 
 
-@pytest.mark.xfail(strict=True, reason="harness/verify.py Comparison: a bool prediction; a run "
-                   "on a neutral branch is predicted 'stable' (before hopf_region's fix, "
-                   "'unstable'), so its honest 'm' disagrees; predict 'neutral' from the "
-                   "branch points' stability and let 'm' agree with it")
 def test_a_marginal_run_on_a_neutral_branch_agrees():
+    """Between neutral points the continuation predicts neutral, and a run's honest 'm'
+    agrees with it (before: predicted stable or unstable, so it disagreed)."""
     branch = {"fixed": {"k1": 1.0}, "points": [
         {"p": p, "stable": False, "stability": "neutral", "label": None} for p in (1.0, 2.0, 3.0)]}
     verify = {"axes": ["k2", "k1"], "runs": [{"k2": 2.0, "k1": 1.0, "verdict": "m"}]}
