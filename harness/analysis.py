@@ -96,6 +96,21 @@ def parameter_range(request: BranchRequest) -> tuple[float, float]:
     return declared
 
 
+def no_hopf_reason(branches: Sequence[Branch]) -> str:
+    """Why there are no Hopf curves or limit cycles: no branch has a Hopf point, and how many
+    of their points are neutral (where no crossing of the imaginary axis can be located)."""
+    points = [pt for b in branches for pt in b.points]
+    neutral = sum(pt.stability == "neutral" for pt in points)
+    one = len(branches) == 1
+    reason = f"no Hopf point (HB) on the {'branch' if one else f'{len(branches)} branches'}"
+    if neutral:
+        reason += (f"; {neutral} of {'its' if one else 'their'} {len(points)} points are "
+                   "neutral (eigenvalues on the imaginary axis within their error bound: an "
+                   "undamped mode or a conserved quantity?), where no pair can be seen to "
+                   "cross it")
+    return reason
+
+
 def continuation_options(request: BranchRequest, residual_floor: float = 0.0,
                          declared: tuple[float, float] = (-math.inf, math.inf)
                          ) -> ContinuationOptions:

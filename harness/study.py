@@ -19,12 +19,12 @@ import json
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Mapping, Optional, Sequence
+from typing import TYPE_CHECKING, Mapping, Optional, Sequence
 
 from . import plots
 from .analysis import (BranchRequest, BranchRun, branch_from_record, branch_settings, hopf_table,
-                       run_branch, run_sweep, sweep_values, variable_units, write_branch,
-                       write_sweep)
+                       no_hopf_reason, run_branch, run_sweep, sweep_values, variable_units,
+                       write_branch, write_sweep)
 from .cycles import FamilyOptions
 from .fmi.embedded import DEFAULT_MODEL, embedded_fmu
 from .parallel import Parallel
@@ -37,6 +37,9 @@ from .study_second import (COMPARE_FILE, SECOND_FOLDER, compare_boundaries, comp
                            second_fmu)
 from .verify import (VerifyOptions, VerifyRequest, agreement_table, compare, run_verify,
                      verify_document, write_verify)
+
+if TYPE_CHECKING:
+    from continuation import Branch
 
 Range = tuple[float, float, int]  # LO, HI, N
 L1_MEANING = (
@@ -328,6 +331,8 @@ def _second_phase(plan: StudyPlan, second: BranchRequest, curves: Sequence, out:
     sweep = run_sweep(second, plan.across, sweep_values(*plan.sweep), progress=progress,
                       out=folder, overwrite=overwrite, parallel=parallel, resume=resume)
     notes = [f"no branch at {plan.across} = {f[plan.across]:g}: {f['error']}" for f in sweep.failed]
+    notes += [f"the branch at {plan.across} = {r.branch.fixed[plan.across]:g} stopped early: "
+              f"{r.branch.message}" for r in sweep.runs if not r.branch.success]
     second_curves: list = []
     if sweep.runs:
         write_sweep(sweep, folder, overwrite=final)
@@ -348,15 +353,18 @@ def _second_phase(plan: StudyPlan, second: BranchRequest, curves: Sequence, out:
 
 
 def _curves_section(plan: StudyPlan, curves: Sequence, no_curve: Sequence[dict],
-                    on: Sequence[dict]) -> list[str]:
+                    on: Sequence[dict], branches: Sequence[Branch]) -> list[str]:
     """The report's Hopf curves: how each runs, its turning points in the load (TP: the
     lightest or heaviest load on the curve, the nose of the unstable region), its
-    codimension-2 points, and how far the sweep's Hopf points lie from the curves."""
+    codimension-2 points, and how far the sweep's Hopf points lie from the curves; where the
+    sweep's `branches` have no Hopf point, why there are none."""
     if not plan.hopf_curves:
         return []
     lines = [f"## Hopf curves in ({plan.parameter}, {plan.across}): {len(curves)}", "",
              "The true stability boundary: the sweep's Hopf points continued in both parameters; "
              "the boundary figure shades the region they enclose.", ""]
+    if not any(b.special_of("HB") for b in branches):
+        lines.append(f"- none: {no_hopf_reason(branches)}")
     for k, curve in enumerate(curves, 1):
         lines.append(f"- curve {k}: {len(curve.points)} points, {curve.message}")
     for k, curve in enumerate(curves, 1):
@@ -401,8 +409,11 @@ def _cycles_section(plan: StudyPlan, branch_run: BranchRun, found: StudyCycles) 
         lines += ["Born at the branch's Hopf points, drawn above its equilibria in the branch "
                   "figure (largest and smallest value over each orbit).", "",
                   cycles_table(found.branch, state, units, found.shared), ""]
+    elif not branch_run.branch.special_of("HB"):
+        lines += [f"The branch has no family of cycles: {no_hopf_reason([branch_run.branch])}.",
+                  ""]
     else:
-        lines += ["The branch has no family of cycles (no Hopf point, or none computed).", ""]
+        lines += ["The branch has no family of cycles (none computed).", ""]
     if found.sweep:
         lines += [f"Every branch of the sweep: "
                   f"{_families(sum(len(f) for f in found.sweep.values()))}; amplitude of {state} "
@@ -453,7 +464,7 @@ def _report(plan: StudyPlan, fmu: Path, branch_run: BranchRun, sweep, curves, fo
         "",
         *[f"- no branch at {plan.across} = {f[plan.across]:g}: {f['error']}" for f in sweep.failed],
         "",
-        *_curves_section(plan, *curves),
+        *_curves_section(plan, *curves, [r.branch for r in sweep.runs]),
         *_cycles_section(plan, branch_run, found),
         f"## Time-domain verification: {len(grid.runs)} runs",
         "",

@@ -144,10 +144,8 @@ def test_a_neutral_study_has_no_curves_no_cycles_and_says_why(chain_study):
     assert shown and [name for name in shown if not (out / name).exists()] == []
 
 
-@pytest.mark.xfail(strict=True, reason="harness/study.py _curves_section and _cycles_section: "
-                   "with no curve they print only the count ('Hopf curves ...: 0', 'no Hopf "
-                   "point, or none computed'), not that the branches are neutral")
 def test_a_neutral_study_report_says_why_there_are_no_curves(chain_study):
+    """Before: only the count ('Hopf curves ...: 0'), not that every point is neutral."""
     report = (chain_study[0] / "report.md").read_text(encoding="utf-8")
     curves = report.split("## Hopf curves")[1].split("## ")[0]
     assert "neutral" in curves
@@ -466,11 +464,8 @@ def test_a_failing_second_model_keeps_its_branches_and_the_study_goes_on(faulty_
     assert "## Cost" in report
 
 
-@pytest.mark.xfail(strict=True, reason="harness/study.py _second_phase: its notes list branches "
-                   "that raised (sweep.failed) and Hopf points without a curve, not branches "
-                   "that stopped early (success false), so the report never says that the "
-                   "second model's evaluations failed")
 def test_a_failing_second_model_is_reported_with_its_reason(faulty_second):
+    """Before: the report listed branches that raised, not those that stopped early."""
     report = (faulty_second / "report.md").read_text(encoding="utf-8")
     assert "injected failure" in report.split("## Second model")[1]
 

@@ -12,7 +12,7 @@ import argparse
 import math
 from dataclasses import replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Optional, Sequence
+from typing import Optional, Sequence
 
 from ..errors import FmuError
 from ..fmi import pool
@@ -24,9 +24,6 @@ from ..resume import prepare_folder
 from ..settle import SettleOptions
 from ..study import PLANS, StudyPlan
 from ..timedomain import IntegratorOptions
-
-if TYPE_CHECKING:
-    from continuation import Branch
 
 # ---- parsers ---------------------------------------------------------------------------------
 
@@ -119,21 +116,6 @@ def require_states(fmu: Path) -> None:
     if not check_fmu(fmu).derivatives:
         raise FmuError(fmu, "it has no continuous states (no <Derivatives>): there is no "
                        "equilibrium to settle, continue or verify")
-
-
-def no_hopf_reason(branches: Sequence["Branch"]) -> str:
-    """Why there are no Hopf curves or limit cycles: no branch has a Hopf point, and how many
-    of their points are neutral (where no crossing of the imaginary axis can be located)."""
-    points = [pt for b in branches for pt in b.points]
-    neutral = sum(pt.stability == "neutral" for pt in points)
-    one = len(branches) == 1
-    reason = f"no Hopf point (HB) on the {'branch' if one else f'{len(branches)} branches'}"
-    if neutral:
-        reason += (f"; {neutral} of {'its' if one else 'their'} {len(points)} points are "
-                   "neutral (eigenvalues on the imaginary axis within their error bound: an "
-                   "undamped mode or a conserved quantity?), where no pair can be seen to "
-                   "cross it")
-    return reason
 
 
 def add_output_arguments(parser: argparse.ArgumentParser, what: str = "the result files",

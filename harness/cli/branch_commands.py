@@ -15,16 +15,16 @@ from continuation import format_special_table
 
 from .. import cycles
 from ..analysis import (BranchRequest, BranchRun, SweepRun, branch_settings, hopf_table,
-                        run_branch, run_sweep, sweep_document, sweep_values, write_branch,
-                        write_sweep)
+                        no_hopf_reason, run_branch, run_sweep, sweep_document, sweep_values,
+                        write_branch, write_sweep)
 from ..errors import FmuError
 from ..figure_process import figure_process
 from ..results import refuse_existing
 from ..settle import SettleOptions
 from .arguments import (add_fmu_and_values, add_isolation_arguments, add_output_arguments,
                         add_resume_arguments, add_settle_arguments, default_plan, fmu_and_values,
-                        isolation_options, no_hopf_reason, parallel, parse_range, prepare_out,
-                        settle_options, start_worker_early)
+                        isolation_options, parallel, parse_range, prepare_out, settle_options,
+                        start_worker_early)
 from .command import Command, interruptible
 
 if TYPE_CHECKING:

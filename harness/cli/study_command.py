@@ -10,6 +10,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Optional
 
+from ..analysis import no_hopf_reason
 from ..errors import StudyFileError
 from ..fmi.embedded import DEFAULT_MODEL, embedded_fmu
 from ..study import PLANS, StudyPlan, plan_with, run_study
@@ -17,8 +18,8 @@ from ..study_cycles import CYCLES
 from ..study_file import read_config, write_config
 from ..study_second import second_fmu
 from .arguments import (add_output_arguments, add_resume_arguments, add_set_argument,
-                        add_settle_arguments, assignments, no_hopf_reason, parallel, parse_range,
-                        require_states, settle_options)
+                        add_settle_arguments, assignments, parallel, parse_range, require_states,
+                        settle_options)
 from .command import Command, interruptible
 
 
