@@ -37,7 +37,7 @@ from .branch import Branch, SpecialPoint
 from .curve import HopfCurve, HopfCurvePoint
 from .curve_continuation import (CurveContinuation, CurveState, CurveSystem, Test, crossing_test,
                                  unknown_weights)
-from .normal_form import first_lyapunov, hopf_eigenvectors
+from .normal_form import CLEARLY_ABOVE, first_lyapunov, hopf_eigenvectors
 from .options import HopfCurveOptions
 from .system import EvaluationError, ExtendedSystem, System
 
@@ -188,20 +188,31 @@ class _HopfContinuation(CurveContinuation):
         t, lu = self._chord(H_u, pt.t)
         return replace(pt, H_u=H_u, t=t, lu=lu)
 
-    def _l1(self, u: Array, H_u: Array) -> Optional[float]:
+    def _l1(self, u: Array, H_u: Array, factor: float = 1.0) -> Optional[float]:
+        """l1 at the point, with the normal form's step times `factor`."""
         x, _, _, om, a = self.dsys.split(u)
         ext = ExtendedSystem(self.system, self.dsys.params(a), self.i1)
         try:
             return first_lyapunov(ext, x, float(a[0]), H_u[:self.n, :self.n], abs(om),
-                                  self.opts.normal_form_step)
+                                  factor * self.opts.normal_form_step)
         except (EvaluationError, np.linalg.LinAlgError) as exc:
             self.warnings.append(f"no first Lyapunov coefficient at {a}: {exc}")
             return None
         finally:
             self.ext.nfev += ext.nfev
 
+    def _clearly_signed(self, pt: _Point) -> bool:
+        """Whether l1's sign at pt is clearly above its error (as `criticality` asks): how
+        far it moves at half and twice the step (normal_form.first_lyapunov_estimate). Asked
+        only where l1 changes sign between two points, as it costs two more l1."""
+        moved = [self._l1(pt.u, pt.H_u, factor) for factor in (0.5, 2.0)]
+        if any(m is None for m in moved):
+            return False
+        return abs(pt.l1) > CLEARLY_ABOVE * max(abs(m - pt.l1) for m in moved)
+
     def _tests(self, a: _Point, b: _Point, s_end: float) -> list[tuple[str, Test]]:
-        """GH  l1 changes sign;
+        """GH  l1 changes sign, clearly above its error at both ends (noise about 0 along a
+            curve of linear centres changes sign every few points);
         ZH  a real eigenvalue crosses zero (det f_x changes sign; the pair +-i omega
             contributes omega^2 > 0);
         HH  a second complex pair crosses the imaginary axis (its real part, followed
@@ -209,7 +220,8 @@ class _HopfContinuation(CurveContinuation):
         TP  a2 is extreme (turning_test)."""
         tests: list[tuple[str, Test]] = []
         if self.opts.detect_gh and a.l1 is not None and b.l1 is not None \
-                and (a.l1 < 0) != (b.l1 < 0):
+                and (a.l1 < 0) != (b.l1 < 0) and self._clearly_signed(a) \
+                and self._clearly_signed(b):
             tests.append(("GH", lambda s, pt: pt.l1))
         if self.opts.detect_zh and (a.det_sign < 0) != (b.det_sign < 0):
             tests.append(("ZH", lambda s, pt: pt.det_sign * np.exp(pt.logdet - a.logdet)))

@@ -470,10 +470,6 @@ def test_a_failing_second_model_is_reported_with_its_reason(faulty_second):
     assert "injected failure" in report.split("## Second model")[1]
 
 
-@pytest.mark.xfail(strict=True, reason="continuation/hopf_curve.py _HopfContinuation._tests: GH "
-                   "is tested on the sign of l1 alone; l1 = 0 +- 2e-11 along a linear curve "
-                   "gives a GH every few points. Compute l1 with first_lyapunov_estimate and "
-                   "test GH only where both ends are beyond CLEARLY_ABOVE times their error")
 def test_a_linear_hopf_curve_has_no_generalised_hopf_point(faulty_second):
     """The first model's curve, c3 = 0: l1 = 0 all along c = 0, so no GH (before: 6 on
     k = 1..1.3, 20 on k = 1..4, each the sign of l1's rounding noise)."""
