@@ -16,9 +16,11 @@ pseudo-arclength condition, or a fixed parameter) supplied by the caller.
 
 The Jacobian is assembled block-wise from f_x at the collocation points. It is factorised
 by condensation (`CondensedCore`, `CondensedLU`): in each interval the unknowns of its
-ncol later nodes are eliminated by a dense LU of the interval's block (batched over the
-intervals), which leaves a small sparse system in the mesh points, T and lam (the
-collocation's multiple-shooting form) for the periodicity, phase and border rows. The same
+ncol later nodes are eliminated with the interval's block (`BlockSolver`: its inverse,
+batched over the intervals, for blocks up to INVERSE_ROWS rows, its LU for larger ones),
+which leaves a small system in the mesh points, T and lam (the collocation's
+multiple-shooting form) for the periodicity, phase and border rows, factorised dense up to
+DENSE_MAX unknowns and sparse beyond. The same
 elimination gives the monodromy matrix (the collocation discretisation of the variational
 equation, with the same accuracy as the orbit). On an orbit of the 66-state gear (20
 intervals of 4 points) this took a sixth of the time of a sparse LU (scipy's splu) of the
