@@ -135,9 +135,16 @@ class _Continuation:
             try:
                 new, iterations, refreshed = self._step(cur, steps.ds)
             except (EvaluationError, StepFailure, np.linalg.LinAlgError) as exc:
-                bound = self._crossed_bound(cur.u + steps.ds * cur.t)
-                if bound is not None:  # an FMU may refuse values beyond its declared range
-                    return self._end_on_bound(clock, cur, cur.u + steps.ds * cur.t, bound)
+                # a step that failed past a bound (an FMU may refuse values beyond its
+                # declared range) ends on the bound if a point there can be found; else it is
+                # retried shorter, as any failed step
+                predicted = cur.u + steps.ds * cur.t
+                bound = self._crossed_bound(predicted)
+                if bound is not None:
+                    try:
+                        return self._end_on_bound(clock, cur, self._on_bound(cur, predicted, bound))
+                    except (EvaluationError, StepFailure, np.linalg.LinAlgError):
+                        pass
                 if not steps.retry_after_failure():
                     self._relabel_last("MX")
                     return self._finish(clock, False,
@@ -149,7 +156,13 @@ class _Continuation:
                 continue
             bound = self._crossed_bound(new.u)
             if bound is not None:
-                return self._end_on_bound(clock, cur, new.u, bound)
+                try:
+                    last = self._on_bound(cur, new.u, bound)
+                except (EvaluationError, StepFailure, np.linalg.LinAlgError) as exc:
+                    self._relabel_last("MX")
+                    return self._finish(clock, False, f"no point on the bound {bound}: {exc}",
+                                        end="failed")
+                return self._end_on_bound(clock, cur, last)
             self._special_points(cur, new, steps.ds)
             self._append(new, None)
             cur = new
@@ -199,23 +212,20 @@ class _Continuation:
         return self.opts.p_max if lam > self.opts.p_max else self.opts.p_min if \
             lam < self.opts.p_min else None
 
-    def _end_on_bound(self, clock: float, cur: ev.PointData, beyond: Array, bound: float
-                      ) -> Branch:
-        """The last point, on the bound, between cur and `beyond` (a point past it, or a step
-        that failed past it: an FMU may refuse values beyond its declared range)."""
+    def _on_bound(self, cur: ev.PointData, beyond: Array, bound: float) -> ev.PointData:
+        """The point on the bound between cur and `beyond` (a point past it, or a predicted
+        one), the parameter fixed there."""
         theta = (bound - cur.u[-1]) / (beyond[-1] - cur.u[-1])
-        try:
-            u, _, _ = self._newton(cur.u + theta * (beyond - cur.u), self.e_lam, bound)
-            u[-1] = bound  # exact, not within the Newton tolerance
-            new = self._point(u, cur.t)
-        except (EvaluationError, StepFailure, np.linalg.LinAlgError) as exc:
-            self._relabel_last("MX")
-            return self._finish(clock, False, f"no point on the bound {bound}: {exc}",
-                                end="failed")
-        self._special_points(cur, new, float(cur.t @ (new.u - cur.u)))
-        self._append(new, "UZ")
-        return self._finish(clock, True, f"reached the bound {self.branch.parameter} = {bound}",
-                            end="bound")
+        u, _, _ = self._newton(cur.u + theta * (beyond - cur.u), self.e_lam, bound)
+        u[-1] = bound  # exact, not within the Newton tolerance
+        return self._point(u, cur.t)
+
+    def _end_on_bound(self, clock: float, cur: ev.PointData, last: ev.PointData) -> Branch:
+        """The branch ended at `last`, on a bound: the special points between cur and it."""
+        self._special_points(cur, last, float(cur.t @ (last.u - cur.u)))
+        self._append(last, "UZ")
+        return self._finish(clock, True, f"reached the bound {self.branch.parameter} = "
+                            f"{last.u[-1]:.10g}", end="bound")
 
     def _special_points(self, a: ev.PointData, b: ev.PointData, s_end: float) -> None:
         found, pending = [], []
