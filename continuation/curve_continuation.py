@@ -30,7 +30,6 @@ from dataclasses import dataclass
 from typing import Any, Callable, Optional
 
 import numpy as np
-from scipy.optimize import brentq
 
 from . import events as ev
 from .curve import TURNING_POINT
@@ -381,8 +380,7 @@ class CurveContinuation:
                 raise StepFailure("test function undefined")
             return value
         scale = max(1.0, np.linalg.norm(a.u * self.weights, np.inf))
-        return brentq(psi, 0.0, s_end, xtol=1e-12 * scale,
-                      rtol=4 * np.finfo(float).eps, maxiter=200)
+        return ev.bracketed_root(psi, 0.0, s_end, 1e-12 * scale, maxiter=200)
 
     def _finish(self, clock: float, success: bool, message: str) -> Any:
         c = self.curve

@@ -64,10 +64,10 @@ from dataclasses import dataclass
 from typing import Any, Callable, Optional
 
 import numpy as np
-from scipy.optimize import brentq
 
 from .collocation import Collocation, CondensedCore, CondensedLU, Evaluation
 from .cycle import CycleBranch, CyclePoint, CycleSpecialPoint
+from .events import bracketed_root
 from .floquet import (critical_multiplier, is_stable_cycle, ns_count, ns_pair, pd_test, resolution,
                       split_trivial, unresolved_modes)
 from .newton import STAGNATION, Broyden, StepFailure
@@ -411,8 +411,7 @@ class _CycleContinuation:
             for _ in range(40):
                 if growth(pb + step) * gb <= 0.0:
                     scale = max(1.0, abs(pb))
-                    lam = brentq(growth, pb, pb + step, xtol=1e-13 * scale,
-                                 rtol=4 * np.finfo(float).eps)
+                    lam = bracketed_root(growth, pb, pb + step, 1e-13 * scale, maxiter=100)
                     break
                 step *= 2.0
             else:
@@ -664,8 +663,8 @@ class _CycleContinuation:
                 cache[s] = self._point(u, core, a.t)
             return cache[s]
 
-        s = brentq(lambda s: psi(solve(s), s), 0.0, s_end, xtol=self.opts.locate_tol * abs(s_end),
-                   rtol=4 * np.finfo(float).eps, maxiter=100)
+        s = bracketed_root(lambda s: psi(solve(s), s), 0.0, s_end,
+                           self.opts.locate_tol * abs(s_end), maxiter=100)
         return s, solve(s), label
 
     def _append(self, pt: _Point, label: Optional[str], regular: bool = True) -> None:

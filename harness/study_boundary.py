@@ -23,6 +23,8 @@ from typing import Any, Mapping, Optional, Sequence
 
 import numpy as np
 
+from continuation.events import bracketed_root
+
 from .hopf_region import curve_lines, sweep_box, unstable_at
 from .parallel import Parallel
 from .verify import NEAR_ZERO, RunSpec, VerifyOptions, offset_scale, run_points
@@ -73,14 +75,14 @@ def _sine(segment: np.ndarray) -> float:
 def _interpolated(line: np.ndarray, q: np.ndarray, a: np.ndarray, i: int) -> float:
     """The primary parameter where a (the level parameter minus the level) is zero between
     points i and i + 1, by cubics in chord length through the points i - 1 to i + 2."""
-    from scipy.optimize import brentq  # not at import: every command imports the study plans
-
     near = np.arange(max(i - 1, 0), min(i + 3, len(line)))
     t = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(q[near], axis=0), axis=1))])
     degree = len(near) - 1
     fit_a, fit_p = np.polyfit(t, a[near], degree), np.polyfit(t, line[near, 0], degree)
     k = int(np.searchsorted(near, i))
-    return float(np.polyval(fit_p, brentq(lambda s: np.polyval(fit_a, s), t[k], t[k + 1])))
+    # the tolerances scipy's brentq used here (its defaults)
+    root = bracketed_root(lambda s: np.polyval(fit_a, s), t[k], t[k + 1], 2e-12, maxiter=100)
+    return float(np.polyval(fit_p, root))
 
 
 def boundary_levels(lines: Sequence[np.ndarray], count: int) -> list[float]:
