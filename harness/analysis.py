@@ -82,10 +82,9 @@ def variable_units(fmu: Path | str, names: Iterable[str]) -> dict[str, str]:
     return units
 
 
-def parameter_range(request: BranchRequest) -> tuple[float, float]:
-    """The range the model description declares for the branch's parameter, said in a
+def parameter_range(request: BranchRequest, md: Any) -> tuple[float, float]:
+    """The range the model description `md` declares for the branch's parameter, said in a
     warning where the branch asked for more (the FMU would refuse the values beyond it)."""
-    md = check_fmu(request.fmu)
     var = next(v for v in md.modelVariables if v.name == request.parameter)
     declared = declared_range(var)
     lo, hi = sorted((request.start, request.stop))
@@ -183,7 +182,7 @@ def run_branch(request: BranchRequest, progress: bool = False) -> BranchRun:
             bar.n = min(bar.total, abs(p - request.start))
             bar.refresh()
 
-        declared = parameter_range(request)
+        declared = parameter_range(request, model.model_description)
         try:
             floor = measure_noise(system, eq.x, np.array([request.start]))
             branch = continue_equilibrium(system, eq.x, [request.start],

@@ -70,10 +70,11 @@ def resolve_bindings(
                 f"{model.path}: parameter {name!r} is bound as a fixed parameter: every change "
                 "resets and re-initialises the FMU, which is slow"), stacklevel=3)
         var = model.variable(name)
+        lower, upper = declared_range(var)
         bindings.append(Binding(
             name=name, kind=kind, value_reference=var.valueReference, nominal=model.nominal(name),
             state_index=model.state_names.index(name) if kind == "state" else None,
-            lower=declared_range(var)[0], upper=declared_range(var)[1]))
+            lower=lower, upper=upper))
     return bindings
 
 
