@@ -7,8 +7,10 @@ on (found by its recorded path, checked by its GUID), with the branch's fixed va
 start values and the branch's parameter as the one parameter. The arclength measures the
 states in units of their nominal values. A family ends where its amplitude returns to zero
 at a Hopf point (often the branch's other one), on the branch's parameter range, when its
-corrector fails, or when its point budget is spent. Given more local jobs than families, a
-family evaluates its collocation points on several FMU instances at once (`Instances`).
+corrector fails, or when its point budget is spent. A Hopf point where an earlier family
+ended starts none unless it is asked for by name (`run_in_order`). Given more local jobs than
+families, a family evaluates its collocation points on several FMU instances at once
+(`Instances`).
 
 Every family is written to cycles_<k>.json (k: the Hopf point's number on the branch) as
 its points are found (at most every CHECKPOINT_SECONDS), atomically, marked `"finished":
@@ -51,6 +53,9 @@ BRANCH_FILE = "branch.json"
 FIGURE = "cycles.png"
 # A growing family's file is rewritten at most this often (`FamilyWriter`).
 CHECKPOINT_SECONDS = 0.5
+# A family ends at one of the branch's Hopf points when it locates a Hopf point this close
+# (relative to the branch's parameter range; both are located to ~1e-8 of it).
+SAME_HOPF = 1e-5
 
 
 @dataclass(frozen=True)
@@ -405,10 +410,14 @@ def family_task(family: Family, resume: bool = False,
 
 @dataclass
 class CyclesRun:
-    """The families (by Hopf point number) and the Hopf points whose family failed."""
+    """The families (by Hopf point number), the Hopf points whose family failed, those that
+    started none because an earlier family ended there (Hopf point -> that family), and how
+    many families were computed (not read back finished)."""
 
     families: dict[int, CycleBranch] = field(default_factory=dict)
     failed: dict[int, str] = field(default_factory=dict)
+    shared: dict[int, int] = field(default_factory=dict)
+    computed: int = 0
 
 
 def run_cycles(todo: Sequence[Family], resume: bool = False, parallel: Parallel = Parallel(),
@@ -430,6 +439,35 @@ def run_cycles(todo: Sequence[Family], resume: bool = False, parallel: Parallel 
 
     run_tasks(partial(family_task, resume=resume, progress=progress and one_by_one), list(todo),
               done, parallel, progress and not one_by_one, description="families of cycles")
+    return result
+
+
+def run_in_order(source: BranchSource, ks: Sequence[int], out: Path, options: FamilyOptions,
+                 resume: bool = False, parallel: Parallel = Parallel(), progress: bool = False,
+                 isolate: Optional[bool] = None,
+                 isolation: IsolationOptions = IsolationOptions(),
+                 skip_shared: bool = True) -> CyclesRun:
+    """The families of the Hopf points `ks` one after another, each spread over every local
+    job (`run_cycles`). With `skip_shared`, a Hopf point where an earlier family ended (its
+    amplitude back to zero there, at the Hopf point located to SAME_HOPF of the branch's
+    range) starts none, since it would retrace the same orbits backwards: it goes to
+    `shared` (on the gear at 20 kN, the second family would cost as long as the first)."""
+    hopf = source.hopf_points
+    span = float(np.ptp(source.branch.p)) or 1.0
+    result = CyclesRun()
+    for k in ks:
+        if k in result.shared:
+            continue
+        result.computed += not (resume and family_file(out, k).exists())
+        run = run_cycles(families(source, [k], out, options, isolate, isolation), resume=resume,
+                         parallel=parallel, progress=progress)
+        result.failed.update(run.failed)
+        if k not in run.families:
+            continue
+        result.families[k] = run.families[k]
+        for sp in run.families[k].special[1:] if skip_shared else ():  # [0]: its own HB
+            result.shared.update({j: k for j in ks if j > k and sp.label == "HB"
+                                  and abs(sp.p - hopf[j - 1].p) <= SAME_HOPF * span})
     return result
 
 

@@ -30,9 +30,6 @@ if TYPE_CHECKING:
 
 CYCLES = ("none", "branch", "all")  # which branches' families a study continues
 TABLE_ROWS = 6  # points of each family the report tabulates
-# A family ends at one of the branch's Hopf points when it locates a Hopf point this close
-# (relative to the branch's parameter range; both are located to ~1e-8 of it).
-SAME_HOPF = 1e-5
 # A family whose parameter moves less than this (times max(1, |p|)) is vertical: ten times
 # the collocation corrector's tolerance on the parameter (CYCLE_STEPS.newton_tol, absolute
 # in the parameter's own units), so within it the parameter did not move at all.
@@ -87,44 +84,15 @@ def run_study_cycles(which: str, out: Path, fmu: Path, across: str,
             level = float(doc["fixed"][across])
             sources.append((level, _source(path, doc, fmu), sweep_folder(out, across, level)))
     for level, source, folder in sources:
-        families, failed, shared, computed = _families_of(source, folder, options, parallel,
-                                                          resume, progress)
-        result.computed += computed
+        run = cycles.run_in_order(source, range(1, len(source.hopf_points) + 1), folder,
+                                  options, resume, parallel, progress)
+        result.computed += run.computed
         if level is None:
-            result.branch, result.shared = families, shared
-        elif families:
-            result.sweep[level] = families
-        result.failed += [(level, k, error) for k, error in failed.items()]
+            result.branch, result.shared = run.families, run.shared
+        elif run.families:
+            result.sweep[level] = run.families
+        result.failed += [(level, k, error) for k, error in run.failed.items()]
     return result
-
-
-def _families_of(source: cycles.BranchSource, folder: Path, options: cycles.FamilyOptions,
-                 parallel: Parallel, resume: bool, progress: bool
-                 ) -> tuple[dict[int, "CycleBranch"], dict[int, str], dict[int, int], int]:
-    """The families of one branch's Hopf points, in order, the failures, and how many were
-    computed (not read back finished); a Hopf point where an earlier family ended (its
-    amplitude back to zero there) starts none, since it would retrace the same orbits: it is
-    returned in `shared` (Hopf point -> the family that ends there)."""
-    hopf = source.hopf_points
-    span = float(np.ptp(source.branch.p)) or 1.0
-    families: dict[int, "CycleBranch"] = {}
-    failed: dict[int, str] = {}
-    shared: dict[int, int] = {}
-    computed = 0
-    for k in range(1, len(hopf) + 1):
-        if k in shared:
-            continue
-        computed += not (resume and cycles.family_file(folder, k).exists())
-        run = cycles.run_cycles(cycles.families(source, [k], folder, options), resume=resume,
-                                parallel=parallel, progress=progress)
-        failed.update(run.failed)
-        if k not in run.families:
-            continue
-        families[k] = run.families[k]
-        for sp in run.families[k].special[1:]:  # the first is the Hopf point it starts from
-            shared.update({j: k for j in range(k + 1, len(hopf) + 1)
-                           if sp.label == "HB" and abs(sp.p - hopf[j - 1].p) <= SAME_HOPF * span})
-    return families, failed, shared, computed
 
 
 def vertical_spread(family: "CycleBranch") -> Optional[float]:

@@ -33,8 +33,10 @@ def branch_dir(trailing_wheel_fmu: Path, tmp_path_factory: pytest.TempPathFactor
 
 @pytest.fixture(scope="module")
 def cycles_dir(branch_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Both families, named: the second is the first's orbits traced back from V2."""
     out = tmp_path_factory.mktemp("cycles")
-    assert main(["--quiet", "cycles", str(branch_dir), "--jobs", "2", "--out", str(out)]) == 0
+    assert main(["--quiet", "cycles", str(branch_dir), "--hopf", "1", "--hopf", "2", "--jobs",
+                 "2", "--out", str(out)]) == 0
     return out
 
 
@@ -73,6 +75,31 @@ def test_each_family_runs_from_its_hopf_point_to_the_other(branch_dir: Path, cyc
         p = np.array([pt["p"] for pt in doc["points"]])
         assert np.all(np.diff(p) * np.sign(end - start) > 0)  # never turning back
     assert (cycles_dir / "cycles.png").stat().st_size > 10_000
+
+
+def test_by_default_a_hopf_point_where_a_family_ended_starts_none(
+        branch_dir: Path, cycles_dir: Path, tmp_path: Path, capsys) -> None:
+    """Without --hopf, family 1 ends at V2 (HB 2 of the branch) and HB 2 starts no family
+    of its own: the same orbits, as family 2 of the named run shows. Its squared amplitudes
+    (analytic in V through both Hopf points), interpolated by a cubic spline of family 1's
+    at family 2's speeds, agree to 1e-3 of the largest; the spline's own error over family
+    1's 4 m/s spacing sets that (measured below 2e-4)."""
+    from scipy.interpolate import CubicSpline
+
+    assert main(["cycles", str(branch_dir), "--out", str(tmp_path)]) == 0
+    assert "HB 2: the family of HB 1 ends here, so it starts none" in capsys.readouterr().out
+    assert (tmp_path / "cycles_1.json").exists() and not (tmp_path / "cycles_2.json").exists()
+    one, two = family(tmp_path, 1), family(cycles_dir, 2)
+    p1, p2 = (np.array([pt["p"] for pt in d["points"]]) for d in (one, two))
+    a1, a2 = column(one, "amplitude"), column(two, "amplitude")
+    branch = json.loads((branch_dir / "branch.json").read_text())
+    v2 = [sp["p"] for sp in branch["special"] if sp["label"] == "HB"][1]
+    assert [sp["label"] for sp in one["special"]] == ["HB", "HB"]
+    assert one["special"][-1]["p"] == pytest.approx(v2, rel=1e-8)
+    spline = CubicSpline(p1, a1 ** 2)
+    inner = slice(1, -1)
+    back = np.sqrt(np.maximum(spline(p2[inner]), 0.0))
+    assert np.abs(back - a2[inner]).max() < 1e-3 * a1.max()
 
 
 def test_plot_redraws_the_figure_from_the_files_in_degrees(cycles_dir: Path) -> None:

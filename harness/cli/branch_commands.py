@@ -188,7 +188,8 @@ def add_cycles_arguments(parser: argparse.ArgumentParser) -> None:
                              "FMU, the parameter, the fixed values and the Hopf points")
     parser.add_argument("--hopf", type=int, action="append", default=[], metavar="K",
                         help="continue the family of the K-th Hopf point of the branch only "
-                             "(1, 2, ...; repeatable; default: every Hopf point)")
+                             "(1, 2, ...; repeatable; default: every Hopf point but those where "
+                             "an earlier family ended, whose orbits it has traced already)")
     parser.add_argument("--points", type=int, default=options.points,
                         help="point budget per family (default %(default)s; a family out of "
                              "points goes on with --resume and a larger budget)")
@@ -233,15 +234,19 @@ def run_cycles_command(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
     prepare_out(args, "cycles", cycles.settings(source, ks, options, args.isolate))
-    todo = cycles.families(source, ks, args.out, options, args.isolate,
-                           isolation_options(args))
-    result = cycles.run_cycles(todo, resume=args.resume, parallel=parallel(args),
-                               progress=not args.quiet)
+    # every Hopf point by default, but not one where an earlier family ended (the same
+    # orbits traced back); the Hopf points named with --hopf each start their own
+    result = cycles.run_in_order(source, ks, args.out, options, args.resume, parallel(args),
+                                 not args.quiet, args.isolate, isolation_options(args),
+                                 skip_shared=not args.hopf)
     written = [cycles.family_file(args.out, k) for k in sorted(result.families)]
     written += cycles.write_figure(source, result.families, state, args.out, overwrite=True)
     if not args.quiet:
         for k, family in sorted(result.families.items()):
             print(cycles.describe(k, family))
+        for k, by in sorted(result.shared.items()):
+            print(f"HB {k}: the family of HB {by} ends here, so it starts none (the same "
+                  f"orbits backwards; --hopf {k} traces them from here)")
         print("wrote " + ", ".join(str(p) for p in written))
     short = [k for k, family in result.families.items() if cycles.ended_early(family)]
     for k in sorted(short):
