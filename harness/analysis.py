@@ -132,13 +132,18 @@ def warm_start_deviation(system: Any, x: np.ndarray, p: np.ndarray, steps: tuple
                          evaluate: str = "f") -> tuple[np.ndarray, np.ndarray]:
     """system.<evaluate>(x, p) (f or jac_x), and how much each entry of it changes (max abs)
     when the FMU's inner solver was last at x +- step * nominals (it warm-starts from its
-    previous call)."""
+    previous call); a state that such a step would take out of its declared range is moved
+    the other way only (an FMU may refuse it there)."""
     fun = getattr(system, evaluate)
     f0 = fun(x, p)
     deviation = np.zeros_like(f0)
+    lower, upper = system.state_bounds
     for step in steps:
         for sign in (1.0, -1.0):
-            system.f(x + sign * step * system.nominals, p)
+            moved = x + sign * step * system.nominals
+            moved = np.where((moved < lower) | (moved > upper), x - sign * step * system.nominals,
+                             moved)
+            system.f(moved, p)
             deviation = np.maximum(deviation, np.abs(fun(x, p) - f0))
     return f0, deviation
 

@@ -146,6 +146,13 @@ def spring_chain_fd_fmu() -> Path:
 
 
 @pytest.fixture(scope="session")
+def bounded_growth_fd_fmu() -> Path:
+    """BoundedGrowth.fmu (tests/fixtures/bounded_growth) without directional derivatives:
+    states on their declared min and max at the equilibrium, refused beyond them."""
+    return _fixture_fmu("BoundedGrowth", "bounded_growth", directional=False)
+
+
+@pytest.fixture(scope="session")
 def stateless_fmu() -> Path:
     """Stateless.fmu (tests/fixtures/stateless): no states, a tunable `a` and an output y = 2 a."""
     return _fixture_fmu("Stateless", "stateless")

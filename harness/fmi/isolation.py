@@ -138,6 +138,7 @@ class IsolatedFmuSystem:
         self.state_names: list[str] = info["state_names"]
         self.parameter_names: list[str] = info["parameter_names"]
         self.nominals: Array = info["nominals"]
+        self.state_bounds: tuple[Array, Array] = info["state_bounds"]
         self.p0: Array = info["p0"]
         self.jacobian_method: str = info["jacobian_method"]
         self.jacobian_relative_error: float = info["jacobian_relative_error"]

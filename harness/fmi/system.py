@@ -19,7 +19,7 @@ import numpy as np
 
 from ..errors import FmuError, NonFiniteError
 from . import fastcall
-from .bindings import Binding, push, resolve_bindings
+from .bindings import Binding, declared_range, push, resolve_bindings
 from .fmu import FmuModel
 
 Array = np.ndarray
@@ -117,6 +117,10 @@ class FmuSystem:
             raise FmuError(model.path, f"nothing to settle or continue: {what}")
         self.state_names: list[str] = [model.state_names[i] for i in self._free]
         self.nominals: Array = model.nominals[self._free]
+        # the free states' declared min and max, within which jac_x's differences and the
+        # noise probes step (an FMU may refuse a state beyond them, as a concentration below 0)
+        ranges = np.array([declared_range(model.variables[name]) for name in self.state_names])
+        self.state_bounds: tuple[Array, Array] = (ranges[:, 0], ranges[:, 1])
         self.counters = model.counters
         self.jacobian = jacobian
         method = jacobian.method
@@ -324,7 +328,8 @@ class FmuSystem:
             states[:, self._free] = points
             return self._evaluate(states, p)
 
-        return self._fd(evaluate, x, self.nominals, self.jacobian_method, self.column_groups)
+        return self._fd(evaluate, x, self.nominals, self.jacobian_method, self.column_groups,
+                        self.state_bounds)
 
     def jac_p(self, x: Array, p: Array) -> Array:
         """df/dp, (n, len(p)): directional derivatives for inputs and pinned states where the

@@ -204,6 +204,7 @@ def _serve_fmu(conn: Connection, spec: WorkerSpec, handler: _Forward, enter: _Cu
         return False
     info = {"n": system.n, "state_names": system.state_names,
             "parameter_names": system.parameter_names, "nominals": system.nominals,
+            "state_bounds": system.state_bounds,
             "p0": system.p0, "jacobian_method": system.jacobian_method,
             "jacobian_relative_error": system.jacobian_relative_error,
             "initial_states": model.initial_states, "pid": os.getpid()}

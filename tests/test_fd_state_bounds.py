@@ -1,0 +1,61 @@
+"""Finite-difference Jacobians stay within the states' declared ranges: on BoundedGrowth
+(tests/fixtures/bounded_growth) the equilibrium x = a / b, y = w = 0 has y on its min and w
+on its max, and the FMU refuses states beyond them, as vendor FMUs refuse a concentration
+below 0. A central difference steps y below 0 and a forward one w above 0; both must turn
+into steps that stay in range, and give the closed-form Jacobian
+[[-b, 0, 0], [0, a / b - d, 0], [0, 0, a / b - d]] (eigenvalues -b and a / b - d)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from harness.cli import main
+from harness.fmi.isolation import open_system
+from harness.fmi.system import JacobianOptions
+
+A, B, D = 0.5, 1.0, 1.0
+
+
+def closed_form(a: float) -> np.ndarray:
+    return np.diag([-B, a / B - D, a / B - D])
+
+
+@pytest.mark.parametrize("method", ["forward", "central"])
+def test_jacobian_at_the_bounds(bounded_growth_fd_fmu: Path, method: str) -> None:
+    """The model is linear in each state, so a one-sided difference is exact up to round-off
+    (eps / sqrt(eps) ~ 1e-8 of the entries): 1e-6 absolute on entries of order 1."""
+    with open_system(bounded_growth_fd_fmu, ["a"], {"b": B, "d": D}, isolate=False,
+                     jacobian=JacobianOptions(method=method)) as system:
+        x_eq = np.array([A / B, 0.0, 0.0])
+        assert np.abs(system.f(x_eq, np.array([A]))).max() == 0.0
+        J = system.jac_x(x_eq, np.array([A]))
+    assert J == pytest.approx(closed_form(A), abs=1e-6)
+
+
+def test_the_fixture_refuses_states_out_of_range(bounded_growth_fd_fmu: Path) -> None:
+    """What the steps above avoid: the FMU fails at a state beyond its range."""
+    from harness.errors import FmiCallError
+
+    with open_system(bounded_growth_fd_fmu, ["a"], {"b": B, "d": D}, isolate=False) as system:
+        with pytest.raises(FmiCallError, match="outside their ranges"):
+            system.f(np.array([A / B, -1e-9, 0.0]), np.array([A]))
+
+
+def test_branch_on_the_bounds(bounded_growth_fd_fmu: Path, tmp_path: Path) -> None:
+    """`fmubif continue` in a from 0.2 to 0.8 (isolated, as any vendor FMU): the equilibrium
+    stays on both bounds, stable, with the closed-form eigenvalues at every point (1e-6, the
+    forward differences' round-off)."""
+    assert main(["--quiet", "--figures", "none", "continue", str(bounded_growth_fd_fmu),
+                 "--param", "a", "--start", "0.2", "--stop", "0.8", "--set", f"b={B}",
+                 "--set", f"d={D}", "--set", "x=0.2", "--out", str(tmp_path)]) == 0
+    doc = json.loads((tmp_path / "branch.json").read_text())
+    assert doc["points"][-1]["p"] == pytest.approx(0.8)
+    for pt in doc["points"]:
+        assert pt["x"][1:] == [0.0, 0.0] and pt["stable"]
+        eigenvalues = sorted(complex(*e).real for e in pt["eigenvalues"])
+        assert eigenvalues == pytest.approx(sorted(np.diag(closed_form(pt["p"]))), abs=1e-6)
+    assert not [sp for sp in doc["special"] if sp["label"] in ("HB", "LP", "BP")]
