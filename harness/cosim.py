@@ -28,7 +28,7 @@ from .errors import FmiCallError, FmuError, NonFiniteError, UnknownVariableError
 from .fmi import archive
 from .fmi.fmu import LogSink, logging_callbacks, problem_categories
 from .fmi.system import FmuSystem
-from .timedomain import ClassifyOptions, ClassifyResult, judge, read_output
+from .timedomain import ClassifyOptions, ClassifyResult, default_perturbation, judge, read_output
 
 Array = np.ndarray
 
@@ -176,7 +176,7 @@ def classify_cosim(system: FmuSystem, x_eq: Array, p: Array, values: Mapping[str
     start = time.perf_counter()
     x_eq = np.asarray(x_eq, dtype=float)
     name = output or system.state_names[0]
-    x0 = x_eq + options.amplitude * np.asarray(system.nominals)
+    x0 = x_eq + default_perturbation(system, x_eq, options.amplitude)
     y_eq = read_output(system, x_eq[:, None], p, name)[0]
     initial = {**values, **dict(zip(system.state_names, map(float, x0)))}
     with CoSimulation(system.model.path, initial, [name], options.t_end / (options.samples - 1),

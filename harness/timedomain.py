@@ -59,6 +59,15 @@ def _nominals(system) -> Array:
     return np.asarray(getattr(system, "nominals", np.ones(system.n)), dtype=float)
 
 
+def default_perturbation(system, x_eq: Array, amplitude: float) -> Array:
+    """amplitude * nominal in every state, the other way for a state it would take out of its
+    declared range (`state_bounds`; an FMU may refuse it there, as a population below 0)."""
+    dx = amplitude * _nominals(system)
+    lower, upper = getattr(system, "state_bounds", (-np.inf, np.inf))
+    moved = np.asarray(x_eq, dtype=float) + dx
+    return np.where((moved < lower) | (moved > upper), -dx, dx)
+
+
 def integrate(
     system: FmuSystem,
     x0: Array,
@@ -496,13 +505,14 @@ def classify(
     """Perturb the equilibrium x_eq, simulate, and classify it from the envelope of `output`.
 
     `output` is a state name or any variable of the FMU (default: the first state);
-    `perturbation` defaults to amplitude * nominal in every state. With t_end = AUTO the
+    `perturbation` defaults to amplitude * nominal in every state (`default_perturbation`,
+    within the declared ranges). With t_end = AUTO the
     window is planned from the linearisation and the run continued until decided.
     """
     start = time.perf_counter()
     x_eq = np.asarray(x_eq, dtype=float)
-    nominals = _nominals(system)
-    dx = options.amplitude * nominals if perturbation is None else np.asarray(perturbation, float)
+    dx = (default_perturbation(system, x_eq, options.amplitude) if perturbation is None
+          else np.asarray(perturbation, float))
     name = output or system.state_names[0]
     y_eq = read_output(system, x_eq[:, None], p, name)[0]
     if math.isinf(options.t_end):

@@ -47,8 +47,8 @@ from .results import save_figure, write_json_atomic
 from .resume import load_finished, plain
 from .settle import SettleOptions, settle
 from .timedomain import (AUTO, ClassifyOptions, ClassifyResult, WindowOptions, classify,
-                         fit_envelope, judge_decided, linear_modes, plan_window, read_output,
-                         run_until_decided, window_judge)
+                         default_perturbation, fit_envelope, judge_decided, linear_modes,
+                         plan_window, read_output, run_until_decided, window_judge)
 
 VERIFY_SCHEMA = "fmubif.verify/1"
 # A Hopf point or crossing this close to zero, relative to the primary parameter's range (a
@@ -253,7 +253,7 @@ def cosim_until_decided(system: FmuSystem, x_eq: np.ndarray, values: Mapping[str
     start = time.perf_counter()
     settings = options.classify_options()
     name = options.output or system.state_names[0]
-    dx = settings.amplitude * np.asarray(system.nominals)
+    dx = default_perturbation(system, x_eq, settings.amplitude)
     window = plan_window(*linear_modes(system, x_eq, [], name, dx), settings)
     y_eq = read_output(system, x_eq[:, None], [], name)[0]
     initial = {**values, **dict(zip(system.state_names, map(float, x_eq + dx)))}

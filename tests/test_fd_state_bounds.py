@@ -59,3 +59,20 @@ def test_branch_on_the_bounds(bounded_growth_fd_fmu: Path, tmp_path: Path) -> No
         eigenvalues = sorted(complex(*e).real for e in pt["eigenvalues"])
         assert eigenvalues == pytest.approx(sorted(np.diag(closed_form(pt["p"]))), abs=1e-6)
     assert not [sp for sp in doc["special"] if sp["label"] in ("HB", "LP", "BP")]
+
+
+@pytest.mark.parametrize("isolate", [True, False], ids=["model exchange", "co-simulation"])
+def test_time_domain_run_from_the_bounds(bounded_growth_fd_fmu: Path, isolate: bool) -> None:
+    """The verify run's perturbation moves w down from its max instead of up (and y up from
+    its min): the run is in range and its rate is the closed form's slowest, a / b - d =
+    -0.5 1/s. ln y(t) = const + (a / b - d) t + (dx / b)(1 - exp(-b t)) with dx = 1e-4 of
+    the nominal, so the fitted rate is -0.5 to 1e-3; asserted to 0.01 (rate_tol's scale)."""
+    from harness.verify import RunSpec, VerifyOptions, verify_task
+
+    spec = RunSpec(bounded_growth_fd_fmu, {"a": A}, {"b": B, "d": D, "x": 0.2},
+                   VerifyOptions(output="y", t_end=10.0), isolate=isolate)
+    run = verify_task(spec)
+    assert "error" not in run, run.get("error")
+    assert run["interface"] == ("ModelExchange" if isolate else "CoSimulation")
+    assert run["verdict"] == "s"
+    assert run["growth_rate"] == pytest.approx(A / B - D, abs=0.01)
