@@ -43,7 +43,7 @@ from .fmi.fmu import Counters
 from .fmi.isolation import IsolationOptions, open_system
 from .parallel import Parallel, run_tasks
 from .progress import progress_bar
-from .results import save_figure, write_json_atomic, write_text_atomic
+from .results import json_default, save_figure, write_json_atomic, write_text_atomic
 from .resume import load_finished
 
 if TYPE_CHECKING:  # the solver's scipy imports only when a family is computed or drawn
@@ -327,7 +327,7 @@ class FamilyWriter:
             return
         # compact while the family grows (json's C encoder: 0.01 s a point on the gear,
         # where the indented document of 48 points took 0.25 s); indented when it ends
-        text = json.dumps(self.document(*self.pending), allow_nan=False, default=_listed)
+        text = json.dumps(self.document(*self.pending), allow_nan=False, default=json_default)
         write_text_atomic(self.path, text + "\n", overwrite=True)
         self.pending, self.written_at = None, time.monotonic()
 
@@ -391,11 +391,6 @@ def run_family(family: Family, resume: bool = False, progress: bool = False) -> 
         write_json_atomic(path, doc, overwrite=True)
     cycles.fixed = doc["fixed"]
     return cycles
-
-
-def _listed(value: Any) -> Any:
-    """json's fallback for numpy values."""
-    return value.tolist()
 
 
 def family_task(family: Family, resume: bool = False,

@@ -31,8 +31,8 @@ FIGURE_FORMATS = ("png", "pdf", "svg")
 # on request (`fmubif --figures png,pdf ...`; `fmubif --figures pdf plot FOLDER` later).
 figure_formats: tuple[str, ...] = ("png",)
 
-def _plain(value: Any) -> Any:
-    """json.dump's fallback for numpy values."""
+def json_default(value: Any) -> Any:
+    """json.dump's fallback for numpy values and paths."""
     if isinstance(value, np.ndarray):
         return value.tolist()
     if isinstance(value, np.generic):
@@ -84,7 +84,7 @@ def write_json_atomic(path: Path | str, obj: Any, overwrite: bool = False) -> Pa
     """Write obj as JSON to path atomically; ResultExistsError if path exists and not overwrite."""
     with atomic_target(path, overwrite) as tmp:
         with open(tmp, "w", encoding="utf-8") as fh:
-            json.dump(obj, fh, indent=2, default=_plain, allow_nan=False)
+            json.dump(obj, fh, indent=2, default=json_default, allow_nan=False)
             fh.write("\n")
     return Path(path)
 
