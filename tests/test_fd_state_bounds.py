@@ -41,7 +41,7 @@ def test_the_fixture_refuses_states_out_of_range(bounded_growth_fd_fmu: Path) ->
     from harness.errors import FmiCallError
 
     with open_system(bounded_growth_fd_fmu, ["a"], {"b": B, "d": D}, isolate=False) as system:
-        with pytest.raises(FmiCallError, match="outside their ranges"):
+        with pytest.raises(FmiCallError, match="outside its range"):
             system.f(np.array([A / B, -1e-9, 0.0]), np.array([A]))
 
 
