@@ -125,7 +125,27 @@ def trailing_wheel(folder: Path) -> list[Row]:
                 f"and the start's residual floor measured; {d['njev']} Jacobians, {d['nfev']} f; "
                 f"ends: {d['end']}; the fastest of {TW_ROUNDS} runs"),
             Row("TrailingWheel: the continuation alone, a point", 1e3 * d["seconds"] / points,
-                "ms", "issue 20: a native code 0.4 ms a point, target 1.2 ms")]
+                "ms", "issue 20: a native code 0.4 ms a point, target 1.2 ms"),
+            *command_rows(folder, source.path.parent)]
+
+
+def command_rows(folder: Path, branch_dir: Path) -> list[Row]:
+    """`fmubif cycles` on TrailingWheel's branch by default (HB 2, where family 1 ends,
+    starts none) against both Hopf points named (--hopf 1 --hopf 2: family 2 retraces family
+    1's orbits from V2), whole commands in this process, interleaved rounds."""
+    runs = {"every HB (the default)": [], "--hopf 1 --hopf 2": []}
+    for r in range(TW_ROUNDS):
+        for label, extra in zip(runs, ([], ["--hopf", "1", "--hopf", "2"])):
+            start = time.perf_counter()
+            assert main(["--quiet", "--figures", "none", "cycles", str(branch_dir), *extra,
+                         "--ntst", "50", "--out", str(folder / f"cmd-{len(extra)}-{r}")]) == 0
+            runs[label].append(time.perf_counter() - start)
+    default, both = (min(v) for v in runs.values())
+    return [Row(f"TrailingWheel: `fmubif cycles`, {label}, 50 intervals", min(v), "s",
+                f"whole command, no figure; the fastest of {TW_ROUNDS}") for label, v in runs.items()] + [
+        Row("TrailingWheel: `fmubif cycles` by default / with both Hopf points named", default / both,
+            "ratio", "the gear at 20 kN, --jobs 2, once each on a quiet machine: 50.7 s against "
+            "116 s (2 families, 41 and 47 orbits)")]
 
 
 if __name__ == "__main__":
