@@ -96,9 +96,17 @@ class NewtonResult:
     message: str
 
 
+def within_range(system: FmuSystem, x: Array) -> Array:
+    """x with each state clipped to its declared range (`state_bounds`): an FMU may refuse a
+    state beyond it, and an equilibrium on the bound (a population at 0) is reached there."""
+    lower, upper = getattr(system, "state_bounds", (-np.inf, np.inf))
+    return np.clip(x, lower, upper)
+
+
 def newton(system: FmuSystem, x0: Array, p: Array, tol: float = 1e-9, max_iter: int = 30,
            step_tol: float = 1e-10) -> NewtonResult:
-    """Solve f(x, p) = 0 from x0: Newton steps with jac_x, halved while the residual grows.
+    """Solve f(x, p) = 0 from x0: Newton steps with jac_x, halved while the residual grows,
+    each trial point clipped to the states' declared ranges (`within_range`).
 
     Converged when the scaled residual is below `tol`, or when the full Newton step is below
     `step_tol` times every state's nominal: an FMU that solves constraints iteratively inside
@@ -124,7 +132,7 @@ def newton(system: FmuSystem, x0: Array, p: Array, tol: float = 1e-9, max_iter: 
                                 f"{step_tol:g} of the nominals at residual {res:.3g})")
         scale = 1.0
         while scale > 2 ** -10:
-            trial = x + scale * step
+            trial = within_range(system, x + scale * step)
             r_trial = system.f(trial, p)
             res_trial = scaled_residual(system, r_trial)
             # max-norm on scaled residuals; accept any decrease
@@ -144,7 +152,7 @@ def _polish(system: FmuSystem, x: Array, p: Array, r: Array, res: float, k: int
     """A last Newton step from a converged x, kept only if it lowers the residual (an FMU's
     residual floor may not let it)."""
     try:
-        trial = x + np.linalg.solve(system.jac_x(x, p), -r)
+        trial = within_range(system, x + np.linalg.solve(system.jac_x(x, p), -r))
     except np.linalg.LinAlgError:
         return x, r, res, k
     r_trial = system.f(trial, p)

@@ -76,3 +76,18 @@ def test_time_domain_run_from_the_bounds(bounded_growth_fd_fmu: Path, isolate: b
     assert run["interface"] == ("ModelExchange" if isolate else "CoSimulation")
     assert run["verdict"] == "s"
     assert run["growth_rate"] == pytest.approx(A / B - D, abs=0.01)
+
+
+def test_newton_from_outside_stays_in_range(bounded_growth_fd_fmu: Path) -> None:
+    """From x = 0.8, y = 0.2, w = -0.2 the full Newton step lands at y = -0.3, w = +0.3
+    (x - a / b = 0.3 > 0 turns the population's step past 0), which the FMU refuses; clipped
+    to the declared range it is the equilibrium (0.5, 0, 0) itself (x exact in one step, the
+    model linear in it)."""
+    from harness.settle import SettleOptions, settle
+
+    start = {"x": 0.8, "y": 0.2, "w": -0.2}
+    with open_system(bounded_growth_fd_fmu, ["a"], {"b": B, "d": D, **start},
+                     isolate=False) as system:
+        eq = settle(system, [A], SettleOptions())
+    assert eq.message.startswith("Newton from the start values: converged")
+    assert eq.x == pytest.approx([A / B, 0.0, 0.0], abs=1e-12)
