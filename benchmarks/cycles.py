@@ -9,7 +9,9 @@ two instances evaluated in threads), in interleaved rounds so that both see the 
 and the linearisation of one orbit (f, f_x and f_V at its 80 collocation points, the bulk of
 a step's cost), likewise. A Jacobian here is one collocation point's f_x (the counts of the
 family's diagnostics). TrailingWheel (3 states, c3 = 1): the family between its two Hopf
-points on 50 intervals of 4 points, the issue's small vendor-style case, per point.
+points on 50 intervals of 4 points, the issue's small vendor-style case, per point; and the
+whole `fmubif cycles` command on it by default (HB 2, where family 1 ends, starts none)
+against both Hopf points named.
 
 Not a test: the times vary with the load of the machine (2 cores, shared), the ratios are
 measured side by side, the counts are exact.
@@ -144,8 +146,7 @@ def command_rows(folder: Path, branch_dir: Path) -> list[Row]:
     return [Row(f"TrailingWheel: `fmubif cycles`, {label}, 50 intervals", min(v), "s",
                 f"whole command, no figure; the fastest of {TW_ROUNDS}") for label, v in runs.items()] + [
         Row("TrailingWheel: `fmubif cycles` by default / with both Hopf points named", default / both,
-            "ratio", "the gear at 20 kN, --jobs 2, once each on a quiet machine: 50.7 s against "
-            "116 s (2 families, 41 and 47 orbits)")]
+            "ratio", "one family instead of two over the same orbits")]
 
 
 if __name__ == "__main__":
