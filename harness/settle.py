@@ -20,7 +20,7 @@ import numpy as np
 
 from .errors import SettleError
 from .fmi.system import FmuSystem
-from .timedomain import IntegratorOptions, integrate
+from .timedomain import IntegratorOptions, integrate, within_range
 
 Array = np.ndarray
 
@@ -96,13 +96,6 @@ class NewtonResult:
     message: str
 
 
-def within_range(system: FmuSystem, x: Array) -> Array:
-    """x with each state clipped to its declared range (`state_bounds`): an FMU may refuse a
-    state beyond it, and an equilibrium on the bound (a population at 0) is reached there."""
-    lower, upper = getattr(system, "state_bounds", (-np.inf, np.inf))
-    return np.clip(x, lower, upper)
-
-
 def newton(system: FmuSystem, x0: Array, p: Array, tol: float = 1e-9, max_iter: int = 30,
            step_tol: float = 1e-10) -> NewtonResult:
     """Solve f(x, p) = 0 from x0: Newton steps with jac_x, halved while the residual grows,
@@ -112,7 +105,7 @@ def newton(system: FmuSystem, x0: Array, p: Array, tol: float = 1e-9, max_iter: 
     `step_tol` times every state's nominal: an FMU that solves constraints iteratively inside
     has a residual floor set by its own tolerance, and there a Newton step changes nothing."""
     p = np.asarray(p, dtype=float)
-    x = np.array(x0, dtype=float)
+    x = within_range(system, np.array(x0, dtype=float))  # a simulation's end may be just past
     r = system.f(x, p)
     res = scaled_residual(system, r)
     for k in range(max_iter + 1):

@@ -59,6 +59,18 @@ def _nominals(system) -> Array:
     return np.asarray(getattr(system, "nominals", np.ones(system.n)), dtype=float)
 
 
+def within_range(system, x: Array) -> Array:
+    """x with each state clipped to its declared range (`state_bounds`): an FMU may refuse a
+    state beyond it, and an equilibrium on the bound (a population at 0) is reached there."""
+    lower, upper = getattr(system, "state_bounds", (-np.inf, np.inf))
+    return np.clip(x, lower, upper)
+
+
+def _declares_ranges(system) -> bool:
+    lower, upper = getattr(system, "state_bounds", (-np.inf, np.inf))
+    return bool(np.isfinite(lower).any() or np.isfinite(upper).any())
+
+
 def default_perturbation(system, x_eq: Array, amplitude: float) -> Array:
     """amplitude * nominal in every state, the other way for a state it would take out of its
     declared range (`state_bounds`; an FMU may refuse it there, as a population below 0)."""
@@ -95,14 +107,19 @@ def integrate(
     p = np.asarray(p, dtype=float)
     x = np.array(x0, dtype=float)
     atol = options.atol * _nominals(system)
-    jac = (lambda t, y: system.jac_x(y, p)) if callable(getattr(system, "jac_x", None)) else None
+    # A state decaying onto a bound of its declared range (a population to 0) is stepped past
+    # it by the integrator's error, where an FMU may refuse it: f and f_x are taken at the
+    # state clipped to the range (the same inside it).
+    at = (lambda y: within_range(system, y)) if _declares_ranges(system) else (lambda y: y)
+    jac = ((lambda t, y: system.jac_x(at(y), p)) if callable(getattr(system, "jac_x", None))
+           else None)
     import scipy.integrate  # here, not at start-up: commands that never integrate skip it (~0.7 s)
 
     solver_class = {"BDF": scipy.integrate.BDF, "Radau": scipy.integrate.Radau}[options.method]
 
     def new_solver(t0: float, y0: Array):
-        return solver_class(lambda t, y: system.f(y, p), t0, y0, t_end, jac=jac, rtol=options.rtol,
-                            atol=atol, max_step=options.max_step)
+        return solver_class(lambda t, y: system.f(at(y), p), t0, y0, t_end, jac=jac,
+                            rtol=options.rtol, atol=atol, max_step=options.max_step)
 
     solver = new_solver(0.0, x)
     ts, xs = ([], []) if t_eval is not None else ([0.0], [x.copy()])

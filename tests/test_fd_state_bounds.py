@@ -91,3 +91,22 @@ def test_newton_from_outside_stays_in_range(bounded_growth_fd_fmu: Path) -> None
         eq = settle(system, [A], SettleOptions())
     assert eq.message.startswith("Newton from the start values: converged")
     assert eq.x == pytest.approx([A / B, 0.0, 0.0], abs=1e-12)
+
+
+def test_simulation_decaying_onto_the_bounds(bounded_growth_fd_fmu: Path) -> None:
+    """y and w decay as exp((a / b - d) t) onto their bounds; over 200 s (100 e-folds) the BDF
+    integrator's error steps them past 0 (by ~1e-11, its absolute tolerance), which the FMU
+    refused, ending the run. The right-hand side is taken at the state clipped to the range:
+    the run reaches its end, within 1e-10 of the bounds, and follows the closed form
+    1e-3 exp(-0.5 t) to 1e-5 relative plus 1e-9 absolute, the integrator's global error at
+    rtol 1e-8 and atol 1e-10 (measured 1e-6 and 2.2e-10)."""
+    from harness.timedomain import IntegratorOptions, simulate
+
+    with open_system(bounded_growth_fd_fmu, ["a"], {"b": B, "d": D}, isolate=False) as system:
+        run = simulate(system, np.array([A / B, 1e-3, -1e-3]), np.array([A]), 200.0,
+                       options=IntegratorOptions(rtol=1e-8, atol=1e-10))
+    assert run.success and run.t[-1] == pytest.approx(200.0)
+    assert np.abs(run.x[1:, -1]).max() < 1e-10
+    exact = 1e-3 * np.exp((A / B - D) * run.t)
+    assert run.x[1] == pytest.approx(exact, rel=1e-5, abs=1e-9)
+    assert run.x[2] == pytest.approx(-exact, rel=1e-5, abs=1e-9)
