@@ -1,9 +1,11 @@
-"""Finite-difference Jacobians stay within the states' declared ranges: on BoundedGrowth
+"""Every evaluation stays within the states' declared ranges: on BoundedGrowth
 (tests/fixtures/bounded_growth) the equilibrium x = a / b, y = w = 0 has y on its min and w
 on its max, and the FMU refuses states beyond them, as vendor FMUs refuse a concentration
-below 0. A central difference steps y below 0 and a forward one w above 0; both must turn
-into steps that stay in range, and give the closed-form Jacobian
-[[-b, 0, 0], [0, a / b - d, 0], [0, 0, a / b - d]] (eigenvalues -b and a / b - d)."""
+below 0. A central difference steps y below 0 and a forward one w above 0, as do the
+warm-start noise probes, a time-domain run's perturbation, a Newton step from outside and an
+integrator's error near the bound; each must stay in range, and the results match the closed
+form: Jacobian [[-b, 0, 0], [0, a / b - d, 0], [0, 0, a / b - d]] (eigenvalues -b and
+a / b - d), the decay exp((a / b - d) t)."""
 
 from __future__ import annotations
 
