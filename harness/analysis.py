@@ -31,6 +31,7 @@ from .progress import progress_bar
 from .results import save_figure, write_json_atomic
 from .resume import load_finished
 from .settle import SettleOptions, settle
+from .timedomain import default_perturbation
 
 SWEEP_SCHEMA = "fmubif.sweep/1"
 
@@ -137,13 +138,9 @@ def warm_start_deviation(system: Any, x: np.ndarray, p: np.ndarray, steps: tuple
     fun = getattr(system, evaluate)
     f0 = fun(x, p)
     deviation = np.zeros_like(f0)
-    lower, upper = system.state_bounds
     for step in steps:
         for sign in (1.0, -1.0):
-            moved = x + sign * step * system.nominals
-            moved = np.where((moved < lower) | (moved > upper), x - sign * step * system.nominals,
-                             moved)
-            system.f(moved, p)
+            system.f(x + default_perturbation(system, x, sign * step), p)
             deviation = np.maximum(deviation, np.abs(fun(x, p) - f0))
     return f0, deviation
 
